@@ -1,0 +1,27 @@
+# `make train` and `make test` create the virtual environment on first use.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: train test bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet torch==2.13.0
+	$(BIN)/pip install --quiet -e '.[test,launchers]'
+	touch $(STAMP)
+
+train: $(STAMP)  ## the main job: arch=simple at thesis scale (override with ARGS="arch=locomotion ...")
+	$(BIN)/python -m footsteps.train $(ARGS)
+
+test: $(STAMP)  ## the test suite (PYTEST_ARGS="-m slow" for the slow ones)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/env_throughput.py
+	$(BIN)/python benchmarks/train_throughput.py
+
+clean:
+	rm -rf $(VENV)

@@ -1,0 +1,17 @@
+# PPO (thesis Table 7.1).
+total_frames: 100000000
+frames_per_batch: 57600
+epochs: 4
+minibatch_size: 9600
+clip_epsilon: 0.2
+target_kl: 0.3
+max_grad_norm: 1.0
+gae_lambda: 0.95
+gamma: 0.99
+entropy_coef: 0.0
+critic_coef: 0.5
+lr: 1.0e-4
+normalize_observations: true
+normalize_rewards: true
+hidden_sizes: [1024, 1024, 1024]
+activation: tanh

@@ -1,0 +1,16 @@
+# The batched simulation (footsteps/envs/config.py: EnvConfig).
+num_envs: 64
+physics_timestep: 0.005
+control_timestep: 0.03
+num_threads: 0          # 0: one physics thread per core
+action_bounds: clip     # clip | error
+stand_pose: auto        # auto | mocap | solved
+randomization:          # thesis Table 5.3
+  spawn_xy: 2.5
+  spawn_yaw: 3.141592653589793
+  joint_fraction: 0.02
+  initial_phase: [0.0, 0.5]
+termination:
+  min_root_height: 0.6
+  self_collision: true
+  max_steps: 800

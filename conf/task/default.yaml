@@ -1,0 +1,23 @@
+# Footstep plans, phase clock, target advancement and the stairs curriculum.
+planner:
+  mode_probs: {standing: 0.05, forward: 0.3, backward: 0.2, lateral: 0.3, curved: 0.15}
+  step_length: 0.3
+  backward_step_length: 0.1
+  lateral_step_length: 0.4
+  step_width: 0.15
+  num_steps: 20
+  curve_max_turn: 1.5707963267948966
+  curve_step_length: 0.25
+  stair_width: 1.0
+  platform_length: 1.0
+phase:
+  swing_duration: 0.75
+  stance_duration: 0.35
+  shrink: 0.1
+targets:
+  radius: 0.2
+  dwell_time: 0.75
+curriculum:           # thesis section 5.6
+  start_frames: 30000000
+  end_frames: 80000000
+  max_height: 0.1

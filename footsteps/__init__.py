@@ -1,0 +1,25 @@
+"""footsteps: hierarchical humanoid policies that walk on planned footsteps."""
+
+import ctypes.util
+import os
+
+
+def _default_gl_backend() -> None:
+    """Pick a headless OpenGL backend before dm_control or mujoco import one.
+
+    Without MUJOCO_GL and without a display, dm_control tries GLFW first and warns that DISPLAY
+    is missing. Prefer EGL, then OSMesa; with neither, rendering is disabled (video is skipped
+    with a message, everything else works).
+    """
+    if os.environ.get("MUJOCO_GL") or os.environ.get("DISPLAY"):
+        return
+    for backend, library in (("egl", "EGL"), ("osmesa", "OSMesa")):
+        if ctypes.util.find_library(library):
+            os.environ["MUJOCO_GL"] = backend
+            if backend == "osmesa":
+                os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+            return
+    os.environ["MUJOCO_GL"] = "disable"
+
+
+_default_gl_backend()

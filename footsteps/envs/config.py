@@ -1,0 +1,90 @@
+"""Settings of the footstep env, as dataclasses (they double as Hydra's structured schemas)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from footsteps.rewards import THESIS_WEIGHTS
+from footsteps.sim.model import WALKER_OBSERVABLES
+from footsteps.task.curriculum import StairsCurriculum
+from footsteps.task.phase import PhaseConfig
+from footsteps.task.planner import PlannerConfig
+from footsteps.task.targets import TargetConfig
+
+ACTION_BOUNDS_MODES = ("clip", "error")
+
+
+@dataclass
+class RandomizationConfig:
+    """Thesis Table 5.3, all uniform."""
+
+    spawn_xy: float = 2.5  # m, +- around the origin
+    spawn_yaw: float = math.pi  # rad, +-
+    joint_fraction: float = 0.02  # joint angles q0 * (1 +- fraction)
+    initial_phase: list[float] = field(default_factory=lambda: [0.0, 0.5])  # cycle fractions
+
+
+@dataclass
+class TerminationConfig:
+    min_root_height: float = 0.60  # root above the lowest foot-ground contact, m
+    self_collision: bool = True
+    max_steps: int = 800  # truncation
+
+
+@dataclass
+class EnvConfig:
+    num_envs: int = 16
+    physics_timestep: float = 0.005
+    control_timestep: float = 0.03  # MoCapAct's decoders were trained at 0.03 s
+    num_threads: int = 0  # physics threads; 0: one per core
+    action_bounds: str = "clip"  # an action outside [-1, 1]: clip it, or raise ("error")
+    stand_pose: str = "auto"  # auto | mocap | solved (see footsteps.sim.stand_pose)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    # The policy's input: these entries concatenated in this order (ObservationAssembly).
+    observation_keys: list[str] = field(
+        default_factory=lambda: [*WALKER_OBSERVABLES, "clock", "footsteps"]
+    )
+
+    def __post_init__(self):
+        if self.num_envs < 1:
+            raise ValueError(f"env.num_envs must be >= 1 (got {self.num_envs})")
+        if self.action_bounds not in ACTION_BOUNDS_MODES:
+            raise ValueError(
+                f"env.action_bounds must be one of {ACTION_BOUNDS_MODES} (got {self.action_bounds!r})"
+            )
+        if self.termination.max_steps < 1:
+            raise ValueError("env.termination.max_steps must be >= 1")
+
+
+@dataclass
+class TaskConfig:
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    phase: PhaseConfig = field(default_factory=PhaseConfig)
+    targets: TargetConfig = field(default_factory=TargetConfig)
+    curriculum: StairsCurriculum = field(default_factory=StairsCurriculum)
+
+
+@dataclass
+class RewardTermConfig:
+    weight: float = 0.0
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+def _thesis_terms() -> dict[str, RewardTermConfig]:
+    return {name: RewardTermConfig(weight=w) for name, w in THESIS_WEIGHTS.items()}
+
+
+@dataclass
+class RewardConfig:
+    terms: dict[str, RewardTermConfig] = field(default_factory=_thesis_terms)
+    # None: the height term's goal is the stand pose's root height above the ground.
+    height_goal: Optional[float] = None
+
+    def as_mapping(self) -> dict[str, dict]:
+        return {
+            name: {"weight": float(t.weight), "params": dict(t.params)}
+            for name, t in self.terms.items()
+        }

@@ -1,0 +1,427 @@
+"""The batched footstep-following env: dm_control's CMU humanoid on raw MuJoCo, as a TorchRL EnvBase.
+
+One env object holds `num_envs` simulations (one MjData each, one compiled model) and steps them
+together. Each simulation has its own footstep plan, stair boxes, target markers, phase clock and
+random stream. Episodes that end are reset in place through TorchRL's partial reset ("_reset").
+The step writes every walker observable (dm_control names), the task's clock and footsteps, each
+reward term under ("reward_terms", name), and terminated / truncated apart. Concatenating the
+policy input and summing the reward are transforms (footsteps.envs.transforms).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
+from footsteps.rewards import RewardTermSet
+from footsteps.sim.batch import PhysicsBatch
+from footsteps.sim.model import HIDDEN_Z, HumanoidModel, build_humanoid_model
+from footsteps.sim.observations import body_linear_velocity, walker_observations
+from footsteps.sim.stand_pose import load_stand_pose
+from footsteps.task.phase import PhaseClock
+from footsteps.task.planner import (
+    LEFT,
+    PLAN_MODES,
+    RIGHT,
+    max_boxes,
+    place_in_world,
+    sample_plan,
+    to_root_frame,
+)
+from footsteps.task.targets import advance_targets, current_targets, seconds_to_steps
+
+log = logging.getLogger(__name__)
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
+    yaw = np.asarray(yaw, dtype=float)
+    zero = np.zeros_like(yaw)
+    return np.stack([np.cos(yaw / 2), zero, zero, np.sin(yaw / 2)], axis=-1)
+
+
+def _quat_yaw(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+@dataclass
+class EpisodeState:
+    """Per-env task state, [N] arrays unless noted."""
+
+    footsteps: np.ndarray  # [N, S, 4] world plan
+    index: np.ndarray  # current target T1
+    dwell: np.ndarray
+    phase: np.ndarray
+    standing: np.ndarray
+    mode: np.ndarray  # index into PLAN_MODES
+    step_count: np.ndarray
+    reached: np.ndarray  # footsteps reached this episode
+    ground_z: np.ndarray  # last known lowest foot-ground contact
+    prev_action: np.ndarray  # [N, 56]
+    prev_torque: np.ndarray  # [N, 6]
+
+    @classmethod
+    def empty(cls, n: int, num_steps: int, nu: int) -> "EpisodeState":
+        i = lambda: np.zeros(n, dtype=np.int64)  # noqa: E731
+        return cls(
+            footsteps=np.zeros((n, num_steps, 4)), index=i(), dwell=i(), phase=i(),
+            standing=np.zeros(n, dtype=bool), mode=i(), step_count=i(), reached=i(),
+            ground_z=np.zeros(n), prev_action=np.zeros((n, nu)), prev_torque=np.zeros((n, 6)),
+        )
+
+
+class FootstepEnv(EnvBase):
+    """`num_envs` CMU humanoids following footstep plans, stepped as one batch."""
+
+    batch_locked = True
+
+    def __init__(
+        self,
+        env: EnvConfig | None = None,
+        task: TaskConfig | None = None,
+        reward: RewardConfig | None = None,
+        seed: int | None = None,
+        device: str | torch.device = "cpu",
+    ):
+        self.cfg = env or EnvConfig()
+        self.task = task or TaskConfig()
+        self.reward_cfg = reward or RewardConfig()
+        n = self.cfg.num_envs
+        super().__init__(batch_size=torch.Size([n]), device=device)
+        planner = self.task.planner
+        stair_top = planner.num_steps * self.task.curriculum.max_height + 0.3
+        self.hm: HumanoidModel = build_humanoid_model(
+            physics_timestep=self.cfg.physics_timestep,
+            control_timestep=self.cfg.control_timestep,
+            num_step_boxes=max_boxes(planner) - 1,
+            step_box_size=(planner.stair_tread, planner.stair_width, stair_top),
+            platform_size=(planner.platform_length, planner.stair_width, stair_top),
+        )
+        self.physics = PhysicsBatch(self.hm, n, self.cfg.num_threads or None)
+        self.stand = load_stand_pose(self.hm, self.cfg.stand_pose)
+        self.clock = PhaseClock(self.task.phase, self.cfg.control_timestep)
+        self.dwell_steps = seconds_to_steps(self.task.targets.dwell_time, self.cfg.control_timestep)
+        self._upright_inv = self.stand.root_quat * np.array([1.0, -1.0, -1.0, -1.0])
+        self._sole_offset = self._stand_sole_offset()
+        self.rewards = RewardTermSet(self._reward_mapping())
+        self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators)
+        self.curriculum_frames = 0  # collected frames; the trainer keeps it current
+        self.diverged_count = 0
+        self._rngs = self._spawn_rngs(seed)
+        self._make_specs()
+
+    # -- construction -----------------------------------------------------------------------
+
+    def _stand_sole_offset(self) -> float:
+        """Height of the foot body origins above the sole when standing (foot -> sole point)."""
+        data = self.physics.datas[0]
+        self._write_pose(data, self.stand.joints, np.zeros(2), 0.0, ground=0.0)
+        mujoco.mj_kinematics(self.hm.model, data)
+        return float(data.xpos[self.hm.foot_bodies, 2].mean())
+
+    def _reward_mapping(self) -> dict:
+        mapping = self.reward_cfg.as_mapping()
+        goal = self.reward_cfg.height_goal
+        height = mapping.get("height")
+        if height is not None and "goal" not in height["params"]:
+            height["params"]["goal"] = self.stand.root_height if goal is None else goal
+        return mapping
+
+    def _spawn_rngs(self, seed: int | None) -> list[np.random.Generator]:
+        # One stream per simulation: env i's episodes do not depend on when the others reset.
+        children = np.random.SeedSequence(seed).spawn(self.cfg.num_envs)
+        return [np.random.default_rng(s) for s in children]
+
+    def _make_specs(self) -> None:
+        n, obs = self.cfg.num_envs, {}
+        sample = walker_observations(self.hm, self.physics.arrays)
+        for key, value in sample.items():
+            obs[key] = Unbounded((n, value.shape[-1]), dtype=torch.float32, device=self.device)
+        obs["clock"] = Bounded(-1.0, 1.0, (n, 2), dtype=torch.float32, device=self.device)
+        obs["footsteps"] = Unbounded((n, 8), dtype=torch.float32, device=self.device)
+        obs["step_count"] = Unbounded((n, 1), dtype=torch.int64, device=self.device)
+        obs["footsteps_reached"] = Unbounded((n, 1), dtype=torch.int64, device=self.device)
+        self.observation_spec = Composite(obs, shape=(n,), device=self.device)
+        self.action_spec = Bounded(
+            -1.0, 1.0, (n, self.hm.num_actuators), dtype=torch.float32, device=self.device
+        )
+        terms = {
+            name: Unbounded((n, 1), dtype=torch.float32, device=self.device)
+            for name in self.rewards.names
+        }
+        self.reward_spec = Composite(
+            reward_terms=Composite(terms, shape=(n,), device=self.device),
+            shape=(n,),
+            device=self.device,
+        )
+        flag = lambda: Categorical(2, (n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
+        self.done_spec = Composite(
+            done=flag(), terminated=flag(), truncated=flag(), shape=(n,), device=self.device
+        )
+
+    # -- TorchRL API ------------------------------------------------------------------------
+
+    def _set_seed(self, seed: int | None) -> None:
+        self._rngs = self._spawn_rngs(seed)
+
+    def rng_state(self) -> list[dict]:
+        """The per-simulation random streams, for checkpoints."""
+        return [rng.bit_generator.state for rng in self._rngs]
+
+    def load_rng_state(self, states: list[dict]) -> None:
+        if len(states) != len(self._rngs):
+            raise ValueError(
+                f"checkpoint holds {len(states)} env random streams, this env has "
+                f"{len(self._rngs)} (env.num_envs changed); resume with the same env.num_envs"
+            )
+        for rng, state in zip(self._rngs, states):
+            rng.bit_generator.state = state
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        if mask is None:
+            ids = np.arange(self.cfg.num_envs)
+        else:
+            ids = np.flatnonzero(mask.reshape(self.cfg.num_envs).cpu().numpy())
+        for i in ids:
+            self._reset_one(int(i))
+        self._move_markers(ids)
+        return self._output(terms=None, terminated=None, truncated=None)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = self._checked_action(tensordict.get("action"))
+        self.physics.step(action)
+        ep = self.episode
+        ep.step_count += 1
+        ep.phase = self.clock.advance(ep.phase)
+
+        arrays, contacts = self.physics.arrays, self.physics.contacts
+        touching = np.isfinite(contacts.ground_z)
+        ep.ground_z = np.where(touching, contacts.ground_z, ep.ground_z)
+        feet = self._sole_points()
+        t1, _ = current_targets(ep.footsteps, ep.index)
+        new_index, ep.dwell, reached = advance_targets(
+            feet, t1[:, :3], ep.index, ep.dwell, ep.footsteps.shape[1],
+            self.task.targets.radius, self.dwell_steps,
+        )
+        # Reaching footstep k makes k + 1 reached; the last one keeps "reaching" while stood on.
+        ep.reached = np.maximum(ep.reached, np.where(reached, ep.index + 1, 0))
+        moved = np.flatnonzero(new_index != ep.index)
+        ep.index = new_index
+        self._move_markers(moved)
+
+        terms = self.rewards(self._reward_state(action, feet))
+        ep.prev_action = action
+        ep.prev_torque = arrays.sensordata[:, self.hm.torque_adr].copy()
+
+        term_cfg = self.cfg.termination
+        root_z = arrays.xpos[:, self.hm.root_body, 2]
+        diverged = self.physics.diverged.copy()
+        fallen = root_z - ep.ground_z < term_cfg.min_root_height
+        terminated = fallen | diverged
+        if term_cfg.self_collision:
+            terminated |= contacts.self_collision
+        truncated = (ep.step_count >= term_cfg.max_steps) & ~terminated
+        if diverged.any():
+            self.diverged_count += int(diverged.sum())
+            log.warning(
+                "%d simulation(s) diverged (MuJoCo warning or non-finite state); ending their "
+                "episodes as terminated (%d so far)", int(diverged.sum()), self.diverged_count,
+            )
+        return self._output(terms, terminated, truncated)
+
+    # -- helpers ----------------------------------------------------------------------------
+
+    def _checked_action(self, action: torch.Tensor) -> np.ndarray:
+        expected = (self.cfg.num_envs, self.hm.num_actuators)
+        if action is None or tuple(action.shape) != expected:
+            shape = None if action is None else tuple(action.shape)
+            raise ValueError(
+                f"action must have shape {expected} (num_envs, joint targets), got {shape}; "
+                "an arch with a decoder needs its LowLevelDecoder transform on the env"
+            )
+        action = action.detach().cpu().numpy().astype(np.float64)
+        if not np.isfinite(action).all():
+            bad = np.flatnonzero(~np.isfinite(action).all(axis=1))
+            raise ValueError(
+                f"action has NaN or inf values in env(s) {bad.tolist()}: the policy has diverged "
+                "(check the learning rate and observation normalization)"
+            )
+        if np.abs(action).max() > 1.0:
+            if self.cfg.action_bounds == "error":
+                raise ValueError(
+                    f"action outside [-1, 1] (max |a| = {np.abs(action).max():.3f}); set "
+                    "env.action_bounds=clip to clip it instead"
+                )
+            action = np.clip(action, -1.0, 1.0)
+        return action
+
+    def _write_pose(self, data, joints, root_xy, root_yaw, ground) -> np.ndarray:
+        hm = self.hm
+        adr = hm.root_qpos_adr
+        data.qpos[:] = hm.model.qpos0
+        data.qpos[adr : adr + 2] = root_xy[:2]
+        data.qpos[adr + 2] = ground + self.stand.root_height
+        data.qpos[adr + 3 : adr + 7] = _quat_mul(_yaw_quat(root_yaw), self.stand.root_quat)
+        data.qpos[hm.joint_qpos_adr] = joints
+        return data.qpos.copy()
+
+    def _initial_activation(self, joints: np.ndarray) -> np.ndarray:
+        """Position targets that hold the pose: the actuators' normalized joint angles."""
+        low, high = self.hm.joint_range.T
+        act = np.zeros(self.hm.model.na)
+        act[self.hm.act_adr] = np.clip((2 * joints - (high + low)) / (high - low), -1.0, 1.0)
+        return act
+
+    def _sample_stair_height(self, rng) -> float:
+        return float(self.task.curriculum.sample_stair_height(rng, self.curriculum_frames))
+
+    def _reset_one(self, i: int) -> None:
+        rng, rand, ep = self._rngs[i], self.cfg.randomization, self.episode
+        phase = self.clock.initial_phase(rng, 1, tuple(rand.initial_phase))[0]
+        # Phase 0 starts the right swing, so the left foot holds footstep 0.
+        first_foot = LEFT if phase < self.clock.period // 2 else RIGHT
+        plan = sample_plan(
+            rng, self.task.planner, stair_height=self._sample_stair_height(rng),
+            first_foot=first_foot,
+        )
+        spawn_xy = rng.uniform(-rand.spawn_xy, rand.spawn_xy, size=2)
+        spawn_yaw = rng.uniform(-rand.spawn_yaw, rand.spawn_yaw)
+        joints = self.stand.joints * (
+            1 + rng.uniform(-rand.joint_fraction, rand.joint_fraction, self.stand.joints.shape)
+        )
+        low, high = self.hm.joint_range.T
+        joints = np.clip(joints, low, high)
+
+        data = self.physics.datas[i]
+        qpos = self._write_pose(data, joints, spawn_xy, spawn_yaw, plan.start_height)
+        mocap_pos, mocap_quat = self._box_poses(plan, spawn_xy, spawn_yaw)
+        self.physics.reset_env(i, qpos, self._initial_activation(joints), mocap_pos, mocap_quat)
+
+        ep.footsteps[i] = place_in_world(plan.footsteps, spawn_xy, spawn_yaw)
+        ep.index[i] = ep.dwell[i] = ep.step_count[i] = ep.reached[i] = 0
+        ep.phase[i] = phase
+        ep.standing[i] = plan.mode == "standing"
+        ep.mode[i] = PLAN_MODES.index(plan.mode)
+        ep.ground_z[i] = plan.start_height
+        ep.prev_action[i] = self.physics.datas[i].ctrl
+        ep.prev_torque[i] = self.physics.arrays.sensordata[i, self.hm.torque_adr]
+
+    def _box_poses(self, plan, spawn_xy, spawn_yaw) -> tuple[np.ndarray, np.ndarray]:
+        """Mocap poses of every mocap body for this plan: boxes placed, the rest hidden."""
+        hm = self.hm
+        pos = np.zeros((hm.model.nmocap, 3))
+        pos[:, 2] = HIDDEN_Z
+        quat = np.tile([1.0, 0.0, 0.0, 0.0], (hm.model.nmocap, 1))
+        if len(plan.boxes):
+            boxes = place_in_world(plan.boxes, spawn_xy, spawn_yaw)
+            # Box 0 of the model is the start platform, used only by descending plans.
+            slots = hm.box_mocap[: len(boxes)] if plan.start_height > 0 else hm.box_mocap[1 : len(boxes) + 1]
+            half_height = hm.box_half_size[0, 2]
+            pos[slots] = np.column_stack([boxes[:, :2], boxes[:, 2] - half_height])
+            quat[slots] = _yaw_quat(boxes[:, 3])
+        return pos, quat
+
+    def _move_markers(self, ids: np.ndarray) -> None:
+        if len(ids) == 0:
+            return
+        ep, hm = self.episode, self.hm
+        t1, t2 = current_targets(ep.footsteps[ids], ep.index[ids])
+        for i, a, b in zip(ids, t1, t2):
+            data = self.physics.datas[i]
+            data.mocap_pos[hm.marker_mocap] = [a[:3], b[:3]]
+            data.mocap_quat[hm.marker_mocap] = _yaw_quat(np.array([a[3], b[3]]))
+
+    def _sole_points(self) -> np.ndarray:
+        feet = self.physics.arrays.xpos[:, self.hm.foot_bodies].copy()
+        feet[..., 2] -= self._sole_offset
+        return feet
+
+    def _heading_quat(self) -> np.ndarray:
+        """Root orientation relative to the upright pose: pure yaw when standing upright."""
+        adr = self.hm.root_qpos_adr
+        return _quat_mul(self.physics.arrays.qpos[:, adr + 3 : adr + 7], self._upright_inv)
+
+    def _reward_state(self, action: np.ndarray, feet: np.ndarray) -> TensorDict:
+        hm, ep, arrays = self.hm, self.episode, self.physics.arrays
+        grf_ind, spd_ind = self.clock.indicators(ep.phase, ep.standing)
+        t1, t2 = current_targets(ep.footsteps, ep.index)
+        foot_vel = body_linear_velocity(arrays, hm.foot_bodies, hm.root_body)
+        n = self.cfg.num_envs
+        state = {
+            "foot_force": arrays.sensordata[:, hm.foot_touch_adr].sum(axis=-1),
+            "foot_speed": np.linalg.norm(foot_vel, axis=-1),
+            "grf_indicator": grf_ind,
+            "spd_indicator": spd_ind,
+            "foot_pos": feet,
+            "root_pos": arrays.xpos[:, hm.root_body],
+            "root_quat": self._heading_quat(),
+            "head_pos": arrays.xpos[:, hm.head_body],
+            "target_1": t1,
+            "target_2": t2,
+            "ground_z": ep.ground_z,
+            "body_weight": np.full(n, hm.body_weight),
+            "action": action,
+            "prev_action": ep.prev_action,
+            "torque": arrays.sensordata[:, hm.torque_adr],
+            "prev_torque": ep.prev_torque,
+        }
+        return TensorDict(
+            {k: torch.as_tensor(v, dtype=torch.float32) for k, v in state.items()}, batch_size=[n]
+        )
+
+    def _task_observations(self) -> dict[str, np.ndarray]:
+        ep, arrays = self.episode, self.physics.arrays
+        t1, t2 = current_targets(ep.footsteps, ep.index)
+        root_pos = arrays.xpos[:, self.hm.root_body]
+        yaw = _quat_yaw(self._heading_quat())
+        local = to_root_frame(np.stack([t1, t2], axis=1), root_pos, yaw)
+        return {"clock": self.clock.clock(ep.phase), "footsteps": local.reshape(len(local), 8)}
+
+    def _output(self, terms, terminated, truncated) -> TensorDict:
+        n, dev = self.cfg.num_envs, self.device
+        obs = walker_observations(self.hm, self.physics.arrays)
+        obs.update(self._task_observations())
+        out = {k: torch.as_tensor(v, dtype=torch.float32, device=dev) for k, v in obs.items()}
+        ep = self.episode
+        out["step_count"] = torch.as_tensor(ep.step_count, device=dev).reshape(n, 1)
+        out["footsteps_reached"] = torch.as_tensor(ep.reached, device=dev).reshape(n, 1)
+        if terminated is None:
+            terminated = truncated = np.zeros(n, dtype=bool)
+        flags = {
+            "terminated": torch.as_tensor(terminated, device=dev).reshape(n, 1),
+            "truncated": torch.as_tensor(truncated, device=dev).reshape(n, 1),
+        }
+        flags["done"] = flags["terminated"] | flags["truncated"]
+        out.update(flags)
+        if terms is not None:
+            out["reward_terms"] = TensorDict(
+                {k: v.reshape(n, 1).to(dev) for k, v in terms.items()}, batch_size=[n], device=dev
+            )
+        return TensorDict(out, batch_size=[n], device=dev)
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        self.physics.close()
+        super().close(raise_if_closed=raise_if_closed)

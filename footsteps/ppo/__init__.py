@@ -1,0 +1,1 @@
+"""PPO parts: policy and critic builders, normalization, loss and the update step."""

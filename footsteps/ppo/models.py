@@ -1,0 +1,75 @@
+"""Actor and critic: MLPs over the assembled observation, with a shared observation norm.
+
+The actor is a Gaussian with a state-independent std (SB3 / MoCapAct transfer style): its
+samples are clipped to the action box by the env (simple) or by the decoder (hierarchical),
+and their log-probabilities are those of the unclipped samples.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.envs.utils import ExplorationType
+from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor, ValueOperator
+
+from footsteps.ppo.normalization import ObservationNorm
+
+ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
+
+
+class GaussianHead(nn.Module):
+    """loc from the network, scale from a learned log-std that ignores the state."""
+
+    def __init__(self, net: nn.Module, action_dim: int, init_std: float):
+        super().__init__()
+        self.net = net
+        self.log_std = nn.Parameter(torch.full((action_dim,), math.log(init_std)))
+
+    def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        loc = self.net(observation)
+        return loc, self.log_std.exp().expand_as(loc)
+
+
+def _mlp(in_features: int, out_features: int, hidden: list[int], activation: str) -> MLP:
+    if activation not in ACTIVATIONS:
+        raise ValueError(f"algo.activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
+    return MLP(
+        in_features=in_features,
+        out_features=out_features,
+        num_cells=list(hidden),
+        activation_class=ACTIVATIONS[activation],
+    )
+
+
+def make_models(
+    observation_size: int,
+    action_spec,
+    hidden_sizes: list[int],
+    activation: str,
+    init_std: float,
+    normalize_observations: bool = True,
+) -> tuple[ProbabilisticActor, ValueOperator, ObservationNorm]:
+    """The policy (observation -> action distribution) and the critic (observation -> value)."""
+    obs_norm = ObservationNorm(observation_size, enabled=normalize_observations)
+    action_dim = action_spec.shape[-1]
+    actor_net = nn.Sequential(obs_norm, _mlp(observation_size, action_dim, hidden_sizes, activation))
+    actor = ProbabilisticActor(
+        TensorDictModule(
+            GaussianHead(actor_net, action_dim, init_std),
+            in_keys=["observation"],
+            out_keys=["loc", "scale"],
+        ),
+        in_keys=["loc", "scale"],
+        spec=action_spec,
+        distribution_class=IndependentNormal,
+        return_log_prob=True,
+        default_interaction_type=ExplorationType.RANDOM,
+    )
+    critic = ValueOperator(
+        nn.Sequential(obs_norm, _mlp(observation_size, 1, hidden_sizes, activation)),
+        in_keys=["observation"],
+    )
+    return actor, critic, obs_norm

@@ -1,0 +1,78 @@
+"""Running statistics for observation and reward normalization (thesis Table 7.1).
+
+Both live in modules with buffers, so their statistics travel with the checkpoint and with the
+weights sent to collector workers. They are updated by the training loop from each collected
+batch, after the update that used it, so a batch is collected and trained on with the same
+statistics.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class RunningMeanStd(nn.Module):
+    """Mean and variance over everything seen so far (parallel-variance merge)."""
+
+    def __init__(self, shape: tuple[int, ...] = (), eps: float = 1e-8):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(shape, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(shape, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(eps, dtype=torch.float64))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        x = x.reshape(-1, *self.mean.shape).to(torch.float64)
+        batch_mean, batch_var, n = x.mean(0), x.var(0, unbiased=False), x.shape[0]
+        delta = batch_mean - self.mean
+        total = self.count + n
+        self.mean += delta * n / total
+        self.var.copy_((self.var * self.count + batch_var * n + delta**2 * self.count * n / total) / total)
+        self.count.copy_(total)
+
+
+class ObservationNorm(nn.Module):
+    """(x - mean) / sqrt(var + eps), clipped to +-clip; the identity when disabled."""
+
+    def __init__(self, size: int, enabled: bool = True, clip: float = 10.0, eps: float = 1e-8):
+        super().__init__()
+        self.stats = RunningMeanStd((size,))
+        self.enabled, self.clip, self.eps = enabled, clip, eps
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.enabled:
+            return x
+        mean = self.stats.mean.to(x.dtype)
+        std = torch.sqrt(self.stats.var.to(x.dtype) + self.eps)
+        return ((x - mean) / std).clamp(-self.clip, self.clip)
+
+    def update(self, x: torch.Tensor) -> None:
+        if self.enabled:
+            self.stats.update(x)
+
+
+class ReturnNormalizer(nn.Module):
+    """Scales rewards by the running std of the discounted return, as SB3's VecNormalize does."""
+
+    def __init__(self, gamma: float, enabled: bool = True, clip: float = 10.0, eps: float = 1e-8):
+        super().__init__()
+        self.stats = RunningMeanStd(())
+        self.gamma, self.enabled, self.clip, self.eps = gamma, enabled, clip, eps
+        self.returns: torch.Tensor | None = None  # per env, carried across batches
+
+    @torch.no_grad()
+    def __call__(self, reward: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
+        """reward, done: [num_envs, T, 1] in time order; returns the scaled rewards."""
+        if not self.enabled:
+            return reward
+        if self.returns is None or self.returns.shape != reward.shape[:1]:
+            self.returns = torch.zeros(reward.shape[0], dtype=torch.float64)
+        discounted = torch.empty(reward.shape[:2], dtype=torch.float64)
+        for t in range(reward.shape[1]):
+            self.returns = self.returns * self.gamma + reward[:, t, 0].to(torch.float64)
+            discounted[:, t] = self.returns
+            self.returns = self.returns * (~done[:, t, 0]).to(torch.float64)
+        self.stats.update(discounted)
+        scale = torch.sqrt(self.stats.var + self.eps).to(reward.dtype)
+        return (reward / scale).clamp(-self.clip, self.clip)

@@ -1,0 +1,48 @@
+"""Stairs curriculum (thesis section 5.6): stair height as a function of training progress.
+
+Flat plans first, so the policy learns to balance; then the stair height ramps up linearly.
+Stateless: the trainer owns the frame counter (environment steps so far) and passes it in.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class StairsCurriculum:
+    """Height 0 before start_frames, rising linearly to max_height [m] at end_frames."""
+
+    start_frames: float = 30e6
+    end_frames: float = 80e6
+    max_height: float = 0.1
+
+    def __post_init__(self):
+        if self.start_frames > self.end_frames:
+            raise ValueError(f"StairsCurriculum.start_frames ({self.start_frames}) must be <= "
+                             f"end_frames ({self.end_frames}); swap them")
+        if self.max_height < 0:
+            raise ValueError(f"StairsCurriculum.max_height must be >= 0 m (got "
+                             f"{self.max_height}); the sign is sampled per plan")
+
+    def height(self, frames: float) -> float:
+        """Unsigned stair height after `frames` environment steps.
+
+        The thesis prints k * 0.1 * (step - 30e6 / 80e6), a typo: read as the linear ramp
+        (frames - start) / (end - start), which meets 0 at start and 1 at end.
+        """
+        if frames < self.start_frames:
+            return 0.0
+        if frames >= self.end_frames:
+            return self.max_height
+        progress = (frames - self.start_frames) / (self.end_frames - self.start_frames)
+        return self.max_height * progress
+
+    def sample_stair_height(self, rng: np.random.Generator, frames: float) -> float:
+        """Signed height k * height(frames), k uniform in {-1, +1}: ascending or descending.
+
+        k is drawn even while the height is 0, so the random stream does not depend on frames.
+        """
+        k = rng.choice((-1.0, 1.0))
+        height = self.height(frames)
+        return float(k * height) if height > 0 else 0.0

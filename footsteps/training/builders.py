@@ -1,0 +1,82 @@
+"""Small builders the training loop is written over (as in TorchRL's sota PPO script)."""
+
+from __future__ import annotations
+
+from torchrl.collectors import Collector
+from torchrl.envs import RewardSum, TransformedEnv
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from footsteps.config import ArchConfig, Config
+from footsteps.envs import factory
+from footsteps.ppo import models
+from footsteps.ppo.normalization import ReturnNormalizer
+
+
+def make_decoder(arch: ArchConfig):
+    """The LowLevelDecoder transform of arch=locomotion|general; None for arch=simple."""
+    if arch.decoder is None:
+        return None
+    from footsteps.decoders import LowLevelDecoder, load_decoder_checkpoint, resolve_checkpoint
+
+    d = arch.decoder
+    path = resolve_checkpoint(d.name, d.checkpoint, d.cache_dir, auto_fetch=d.auto_fetch)
+    return LowLevelDecoder(load_decoder_checkpoint(path), max_latent=d.max_latent)
+
+
+def make_env(cfg: Config, seed: int | None = None, env_cfg=None) -> TransformedEnv:
+    env = factory.make_env(
+        env_cfg or cfg.env, cfg.task, cfg.reward, decoder=make_decoder(cfg.arch), seed=seed,
+        device=cfg.device,
+    )
+    env.append_transform(RewardSum(in_keys=["reward"], out_keys=["episode_reward"]))
+    return env
+
+
+def make_models(cfg: Config, env: TransformedEnv):
+    spec = env.action_spec
+    bound = float(spec.space.high.max())
+    if abs(bound - cfg.arch.action_bound) > 1e-6:
+        raise ValueError(
+            f"arch.action_bound={cfg.arch.action_bound} but the env's action box is +-{bound}; "
+            "for a decoder arch set arch.decoder.max_latent and arch.action_bound alike"
+        )
+    observation_size = env.observation_spec["observation"].shape[-1]
+    return models.make_models(
+        observation_size,
+        spec,
+        cfg.algo.hidden_sizes,
+        cfg.algo.activation,
+        cfg.arch.init_std,
+        cfg.algo.normalize_observations,
+    )
+
+
+def make_loss(cfg: Config, actor, critic):
+    algo = cfg.algo
+    advantage = GAE(
+        gamma=algo.gamma, lmbda=algo.gae_lambda, value_network=critic, average_gae=False
+    )
+    loss = ClipPPOLoss(
+        actor_network=actor,
+        critic_network=critic,
+        clip_epsilon=algo.clip_epsilon,
+        entropy_bonus=algo.entropy_coef > 0,
+        entropy_coeff=algo.entropy_coef,
+        critic_coeff=algo.critic_coef,
+        loss_critic_type="l2",
+        normalize_advantage=True,
+    )
+    return loss, advantage, ReturnNormalizer(algo.gamma, enabled=algo.normalize_rewards)
+
+
+def make_collector(cfg: Config, env: TransformedEnv, actor, total_frames: int) -> Collector:
+    if cfg.collector.backend != "direct":
+        raise NotImplementedError(f"collector.backend={cfg.collector.backend}")
+    return Collector(
+        env,
+        actor,
+        frames_per_batch=cfg.algo.frames_per_batch,
+        total_frames=total_frames,
+        device=cfg.device,
+    )

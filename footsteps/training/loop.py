@@ -1,0 +1,220 @@
+"""The PPO training loop over the builders: env, models, loss, collector, logger, checkpoints."""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDictBase
+from tqdm import tqdm
+
+from footsteps.config import Config
+from footsteps.training.builders import make_collector, make_env, make_loss, make_models
+from footsteps.training.checkpoint import (
+    checkpoint_path,
+    load_checkpoint,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
+from footsteps.training.metrics_logger import MetricsLogger
+
+log = logging.getLogger("footsteps.train")
+
+
+def _validate(cfg: Config) -> None:
+    algo = cfg.algo
+    if algo.frames_per_batch % cfg.env.num_envs:
+        raise ValueError(
+            f"algo.frames_per_batch ({algo.frames_per_batch}) must be a multiple of env.num_envs "
+            f"({cfg.env.num_envs}) so every env contributes whole time steps"
+        )
+    if algo.minibatch_size > algo.frames_per_batch or algo.frames_per_batch % algo.minibatch_size:
+        raise ValueError(
+            f"algo.minibatch_size ({algo.minibatch_size}) must divide algo.frames_per_batch "
+            f"({algo.frames_per_batch})"
+        )
+    if algo.total_frames < algo.frames_per_batch:
+        raise ValueError("algo.total_frames must be at least algo.frames_per_batch")
+
+
+class Trainer:
+    def __init__(self, cfg: Config, run_dir: Path):
+        _validate(cfg)
+        self.cfg = cfg
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if cfg.torch_threads > 0:
+            torch.set_num_threads(cfg.torch_threads)
+        torch.manual_seed(cfg.seed)
+        self.config_dict = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
+        (self.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(self.config_dict))
+
+        self.env = make_env(cfg, seed=cfg.seed)
+        self.actor, self.critic, self.obs_norm = make_models(cfg, self.env)
+        self.loss, self.advantage, self.return_norm = make_loss(cfg, self.actor, self.critic)
+        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.algo.lr)
+        self.frames = 0
+        self.updates = 0
+        self._resume()
+        self.collector = None
+        self.logger = MetricsLogger(cfg.logger, self.run_dir, self.config_dict, self.run_dir.name)
+
+    # -- checkpoints ------------------------------------------------------------------------
+
+    def _resume(self) -> None:
+        path = checkpoint_path(self.run_dir)
+        if not (self.cfg.resume and path.exists()):
+            return
+        state = load_checkpoint(path)
+        saved_arch = state["config"]["arch"]["name"]
+        if saved_arch != self.cfg.arch.name:
+            raise RuntimeError(
+                f"{path} was trained with arch={saved_arch}, not arch={self.cfg.arch.name}; "
+                "use another run_dir or resume=false"
+            )
+        self.actor.load_state_dict(state["policy"])
+        self.critic.load_state_dict(state["critic"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.return_norm.load_state_dict(state["return_norm"])
+        self.frames, self.updates = int(state["frames"]), int(state["updates"])
+        set_rng_state(state["rng"])
+        self.base_env.load_rng_state(state["env_rng"])
+        log.info("resumed %s at %d frames (%d updates)", path, self.frames, self.updates)
+
+    def save(self) -> Path:
+        state = {
+            "arch": self.cfg.arch.name,
+            "policy": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "return_norm": self.return_norm.state_dict(),
+            "frames": self.frames,
+            "updates": self.updates,
+            "rng": rng_state(),
+            "env_rng": self.base_env.rng_state(),
+            "config": self.config_dict,
+        }
+        return save_checkpoint(checkpoint_path(self.run_dir), state)
+
+    @property
+    def base_env(self):
+        return self.env.base_env
+
+    # -- loop -------------------------------------------------------------------------------
+
+    def train(self, stop) -> dict:
+        cfg = self.cfg
+        remaining = cfg.algo.total_frames - self.frames
+        metrics: dict = {}
+        if remaining < cfg.algo.frames_per_batch:
+            log.info("run already complete (%d frames)", self.frames)
+            return metrics
+        self.base_env.curriculum_frames = self.frames
+        self.collector = make_collector(cfg, self.env, self.actor, remaining)
+        bar = tqdm(
+            total=cfg.algo.total_frames, initial=self.frames, unit="frames", dynamic_ncols=True,
+            disable=not cfg.logger.progress_bar, smoothing=0.1,
+        )
+        start = time.perf_counter()
+        collect_start = start
+        for data in self.collector:
+            collect_time = time.perf_counter() - collect_start
+            frames_before = self.frames
+            update_start = time.perf_counter()
+            losses = self.update(data, stop)
+            update_time = time.perf_counter() - update_start
+            if stop:
+                self.frames = frames_before  # this batch was not fully trained on: redo it
+                break
+            self.frames += data.numel()
+            self.updates += 1
+            self.base_env.curriculum_frames = self.frames
+            self.collector.update_policy_weights_()
+            metrics = {
+                **episode_metrics(data),
+                **losses,
+                "time/fps": data.numel() / (collect_time + update_time),
+                "time/collect_fps": data.numel() / collect_time,
+                "time/collect_s": collect_time,
+                "time/update_s": update_time,
+                "train/stair_height": self.cfg.task.curriculum.height(self.frames),
+                "train/diverged": float(self.base_env.diverged_count),
+            }
+            self.logger.log(metrics, step=self.frames)
+            bar.update(data.numel())
+            bar.set_postfix(fps=f"{metrics['time/fps']:.0f}", reward=f"{metrics.get('train/reward', 0):.3f}")
+            if self.updates % cfg.checkpoint_every == 0:
+                self.save()
+            collect_start = time.perf_counter()
+        bar.close()
+        self.save()
+        log.info("saved %s at %d frames", checkpoint_path(self.run_dir), self.frames)
+        return metrics
+
+    def update(self, data: TensorDictBase, stop) -> dict:
+        """GAE and clipped-PPO epochs over minibatches, stopped early on KL."""
+        algo = self.cfg.algo
+        with torch.no_grad():
+            data.set(("next", "reward_raw"), data.get(("next", "reward")))
+            data.set(
+                ("next", "reward"),
+                self.return_norm(data.get(("next", "reward")), data.get(("next", "done"))),
+            )
+            self.advantage(data)
+        flat = data.reshape(-1)
+        stats, kl_stopped, steps = {}, False, 0
+        for _ in range(algo.epochs):
+            for idx in torch.randperm(flat.numel()).split(algo.minibatch_size):
+                if stop:
+                    return {}
+                out = self.loss(flat[idx])
+                loss = out["loss_objective"] + out["loss_critic"]
+                if "loss_entropy" in out.keys():
+                    loss = loss + out["loss_entropy"]
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                grad_norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), algo.max_grad_norm)
+                self.optimizer.step()
+                steps += 1
+                for key in ("loss_objective", "loss_critic", "kl_approx", "clip_fraction", "entropy"):
+                    if key in out.keys():
+                        stats[key] = stats.get(key, 0.0) + float(out[key].detach().mean())
+                stats["grad_norm"] = stats.get("grad_norm", 0.0) + float(grad_norm)
+                if algo.target_kl is not None and float(out["kl_approx"].mean()) > 1.5 * algo.target_kl:
+                    kl_stopped = True
+                    break
+            if kl_stopped:
+                break
+        self.obs_norm.update(flat.get("observation"))
+        result = {f"loss/{k}": v / steps for k, v in stats.items()}
+        result["loss/minibatch_steps"] = steps
+        result["loss/kl_early_stop"] = float(kl_stopped)
+        result["loss/action_std"] = float(self.actor.module[0].module.log_std.detach().exp().mean())
+        return result
+
+    def close(self) -> None:
+        if self.collector is not None:
+            self.collector.shutdown()
+        self.logger.finish()
+        if not self.env.is_closed:
+            self.env.close()
+
+
+def episode_metrics(data: TensorDictBase) -> dict:
+    """train/ metrics of one batch: per-step reward and terms, and the episodes that ended."""
+    nxt = data.get("next")
+    metrics = {"train/reward": float(nxt.get("reward_raw").mean())}
+    for name, value in nxt.get("reward_terms").items():
+        metrics[f"train/reward_terms/{name}"] = float(value.mean())
+    done = nxt.get("done").squeeze(-1)
+    if done.any():
+        metrics["train/episode_length"] = float(nxt.get("step_count")[done].float().mean())
+        metrics["train/episode_reward"] = float(nxt.get("episode_reward")[done].mean())
+        metrics["train/footsteps_reached"] = float(nxt.get("footsteps_reached")[done].float().mean())
+        metrics["train/fall_rate"] = float(nxt.get("terminated").squeeze(-1)[done].float().mean())
+        metrics["train/episodes"] = int(done.sum())
+    return metrics
