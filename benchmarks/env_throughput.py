@@ -82,11 +82,13 @@ class TorchRLLoop:
         self.env.close()
 
 
-def make_ours(num_envs: int, threads: int, seed: int = 0):
-    from footsteps.envs.config import EnvConfig
+def make_ours(num_envs: int, threads: int, seed: int = 0, self_collision: bool = True):
+    from footsteps.envs.config import EnvConfig, TerminationConfig
     from footsteps.envs.factory import make_env
 
-    return make_env(EnvConfig(num_envs=num_envs, num_threads=threads), seed=seed)
+    cfg = EnvConfig(num_envs=num_envs, num_threads=threads,
+                    termination=TerminationConfig(self_collision=self_collision))
+    return make_env(cfg, seed=seed)
 
 
 def standing_state(seed: int = 0):
@@ -338,6 +340,9 @@ def main(argv=None) -> None:
     p.add_argument("--num-envs", type=int, nargs="+", default=[1, 8, 64])
     p.add_argument("--no-parallel", action="store_true", help="skip ParallelEnv(2) of composer envs")
     p.add_argument("--no-rss", action="store_true", help="skip the peak-RSS subprocess")
+    p.add_argument("--no-extra", action="store_true",
+                   help="skip the extra rows (ours without self-collision termination, composer "
+                        "without recompiling)")
     p.add_argument("--profile", action="store_true", help="cProfile our env at the largest num_envs")
     p.add_argument("--profile-steps", type=int, default=300)
     p.add_argument("--rss-child", type=int, default=None, help=argparse.SUPPRESS)
@@ -356,6 +361,14 @@ def main(argv=None) -> None:
     big = max(args.num_envs)
     t_start = time.perf_counter()
 
+    # Peak RSS first, while this process is still small: Linux keeps ru_maxrss across
+    # fork + exec, so a child started later would report this process's peak instead.
+    rss = None
+    if not args.no_rss:
+        rss = [measure_rss(big, 50 if args.quick else 300, args.threads)]
+        if not args.quick:
+            rss.insert(0, measure_rss(1, 300, args.threads))
+
     import mujoco
     import torch
     import torchrl
@@ -370,12 +383,16 @@ def main(argv=None) -> None:
     contenders = []
     for n in args.num_envs:
         contenders.append(TorchRLLoop(f"ours  num_envs={n}", make_ours(n, args.threads), n, warmup))
+    if not args.no_extra:
+        contenders.append(TorchRLLoop(f"  ours num_envs={big}, no self-collision term.",
+                                      make_ours(big, args.threads, self_collision=False), big, warmup))
     contenders.append(PhysicsOnly(f"physics-only  {big} envs, {args.threads} threads", hm, state,
                                   big, args.threads, warmup))
     contenders.append(PhysicsOnly("physics-only  1 env, 1 thread", hm, state, 1, 1, warmup))
     contenders.append(TorchRLLoop("composer+DMControlWrapper  1 env", make_composer_torchrl(state), 1, warmup))
-    contenders.append(TorchRLLoop("  same, recompile_mjcf_every_episode=False",
-                                  make_composer_torchrl(state, recompile=False), 1, warmup))
+    if not args.no_extra:
+        contenders.append(TorchRLLoop("  same, recompile_mjcf_every_episode=False",
+                                      make_composer_torchrl(state, recompile=False), 1, warmup))
 
     results = {c.name: [] for c in contenders}
     for _ in range(repeats):
@@ -393,12 +410,6 @@ def main(argv=None) -> None:
         loop = TorchRLLoop(name, penv, 2, warmup)
         results[name] = [loop.run(seconds) for _ in range(repeats)]
         loop.close()
-
-    rss = None
-    if not args.no_rss:
-        rss = [measure_rss(big, 50 if args.quick else 300, args.threads)]
-        if not args.quick:
-            rss.insert(0, measure_rss(1, 300, args.threads))
 
     # -- table ----------------------------------------------------------------------------------
     def rate(name):

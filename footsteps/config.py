@@ -18,9 +18,9 @@ from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
 
 @dataclass
 class DecoderConfig:
-    """A frozen MoCapAct low-level decoder (arch=locomotion|general)."""
+    """The frozen MoCapAct low-level decoder; set by arch=locomotion|general, none for simple."""
 
-    name: str = "locomotion"  # which released checkpoint: locomotion | general
+    name: Optional[str] = None  # released checkpoint: locomotion | general; None: no decoder
     checkpoint: Optional[str] = None  # a local .ckpt file; overrides `name`
     cache_dir: Optional[str] = None  # default: $FOOTSTEPS_CACHE or ~/.cache/footsteps/decoders
     auto_fetch: bool = True  # download MoCapAct's release on first use when missing
@@ -29,8 +29,7 @@ class DecoderConfig:
 
 @dataclass
 class ArchConfig:
-    name: str = MISSING  # simple | locomotion | general
-    decoder: Optional[DecoderConfig] = None  # None: the policy outputs the 56 joint targets
+    name: str = MISSING  # simple | locomotion | general (each also sets `decoder`)
     init_std: float = 0.5  # initial action std of the policy
     action_bound: float = 1.0  # the policy's action box, +-
 
@@ -80,6 +79,7 @@ class LoggerConfig:
 @dataclass
 class Config:
     arch: ArchConfig = field(default_factory=ArchConfig)
+    decoder: DecoderConfig = field(default_factory=DecoderConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)

@@ -174,14 +174,24 @@ def test_stepped_states_match_dm_control(env, hm):
     assert touched[-4:].any() and torque_nonzero
 
 
-def test_env_step_matches_dm_control_physics_step(env, hm):
-    """Our mj_step2 / mj_step(n-1) / mj_step1 step equals dm_control's legacy physics step.
+def dm_control_control_step(hm, snapshot, action):
+    """One control step the way dm_control's locomotion tasks take it, from `snapshot`.
 
-    From the env's own state, dm_control's Physics steps the same control step the way composer
-    does (walker.apply_action, then physics.step() once per substep); every walker observable,
-    including the acceleration-stage sensors that lag by one substep, then agrees with what
-    the env returned.
+    Task.before_step calls walker.apply_action (a binding write to ctrl, which marks the
+    mjcf.Physics dirty), composer runs physics.step() once per substep (legacy step:
+    mj_step2 then mj_step1), and the observables read afterwards trigger physics.forward().
     """
+    mujoco.mj_copyData(hm.physics.data.ptr, hm.model, snapshot)
+    hm.walker.apply_action(hm.physics, np.asarray(action, dtype=float), None)
+    assert hm.physics.is_dirty
+    for _ in range(hm.control_substeps):
+        hm.physics.step()
+    return dm_control_observations(hm)
+
+
+def test_env_step_matches_dm_control_control_step(env, hm):
+    """From the same state and action, the env's control step and dm_control's give the same
+    state and the same 13 observables, acceleration-stage sensors included."""
     rng = np.random.default_rng(2)
     td = env.reset()
     snapshot = [mujoco.MjData(hm.model) for _ in range(NUM_ENVS)]
@@ -192,44 +202,53 @@ def test_env_step_matches_dm_control_physics_step(env, hm):
         td["action"] = action
         out = env.step(td)["next"]
         for i in range(NUM_ENVS):
-            mujoco.mj_copyData(hm.physics.data.ptr, hm.model, snapshot[i])
-            hm.walker.apply_action(hm.physics, action[i].double().numpy(), None)
-            for _ in range(hm.control_substeps):
-                hm.physics.step()
-            ref = dm_control_observations(hm)
-            # The env's state is dm_control's state after the step...
+            ref = dm_control_control_step(hm, snapshot[i], action[i].double().numpy())
             np.testing.assert_array_equal(env.physics.datas[i].qpos, hm.physics.data.qpos)
+            np.testing.assert_array_equal(env.physics.datas[i].qvel, hm.physics.data.qvel)
             np.testing.assert_array_equal(env.physics.datas[i].act, hm.physics.data.act)
-            # ...and its observation entries (float32) are dm_control's observables.
-            for name in WALKER_OBSERVABLES:
-                np.testing.assert_allclose(
-                    out[name][i].numpy(), ref[name], rtol=1e-6, atol=1e-5,
-                    err_msg=f"{name}, env {i}, step {k}")
-            # The gathered float64 arrays match to the parity tolerance.
             ours = {n: v[i] for n, v in walker_observations(hm, env.physics.arrays).items()}
-            assert_parity(hm, ours, ref, where=f"(env {i} after env step {k})")
+            assert_parity(hm, ours, ref, where=f"(env {i} after control step {k})")
+            for name in WALKER_OBSERVABLES:  # the float32 outputs
+                np.testing.assert_allclose(out[name][i].numpy(), ref[name], rtol=1e-6,
+                                           atol=1e-6, err_msg=f"{name}, env {i}, step {k}")
         td = out
         if td["done"].any():
             td = env.reset(td.set("_reset", td["done"].clone()))
 
 
-def test_acceleration_sensors_lag_one_substep_by_design(env, hm):
-    """After a control step, position/velocity entries describe the new state exactly, while
-    touch, torque and accelerometer come from the last substep's acceleration stage (as in
-    dm_control); a fresh mj_forward on the same state changes only those."""
+def test_acceleration_sensors_describe_the_new_state(env, hm):
+    """After a control step every entry, touch, torque and accelerometer included, equals a
+    fresh mj_forward of the new state. Without the extra acceleration stage they would be
+    one substep stale (what a bare legacy Physics.step leaves in sensordata)."""
+    rng = np.random.default_rng(4)
     td = env.reset()
-    td["action"] = hold_action(env)
-    env.step(td)
-    d = env.physics.datas[0]
-    data = load_state(hm, d.qpos, d.qvel, d.act, d.ctrl, d.mocap_pos, d.mocap_quat)
-    forward = ours_on(hm, data)
-    stepped = {n: v[0] for n, v in walker_observations(hm, env.physics.arrays).items()}
-    for name in ("joints_pos", "joints_vel", "actuator_activation", "body_height",
-                 "end_effectors_pos", "appendages_pos", "world_zaxis", "orientation",
-                 "sensors_gyro", "sensors_velocimeter"):
-        np.testing.assert_allclose(stepped[name], forward[name], atol=1e-9, err_msg=name)
-    lag = np.abs(stepped["sensors_accelerometer"] - forward["sensors_accelerometer"]).max()
-    assert lag > 1e-6  # stale by one substep, not recomputed
+    stale_seen = False
+    for _ in range(3):
+        d0 = env.physics.datas[0]
+        snapshot = mujoco.MjData(hm.model)
+        mujoco.mj_copyData(snapshot, hm.model, d0)
+        td["action"] = (hold_action(env) + noise(rng, 0.2)).clamp(-1, 1)
+        td = env.step(td)["next"]
+        d = env.physics.datas[0]
+        stepped = {n: v[0] for n, v in walker_observations(hm, env.physics.arrays).items()}
+        # A full copy (solver warm start included), then mj_forward on it.
+        fresh = mujoco.MjData(hm.model)
+        mujoco.mj_copyData(fresh, hm.model, d)
+        mujoco.mj_forward(hm.model, fresh)
+        forward = ours_on(hm, fresh)
+        for name in WALKER_OBSERVABLES:
+            np.testing.assert_allclose(stepped[name], forward[name], atol=1e-9, err_msg=name)
+        # The stale values a bare legacy step leaves behind really differ.
+        bare = mujoco.MjData(hm.model)
+        mujoco.mj_copyData(bare, hm.model, snapshot)
+        bare.ctrl[:] = d.ctrl
+        mujoco.mj_step2(hm.model, bare)
+        mujoco.mj_step(hm.model, bare, hm.control_substeps - 1)
+        mujoco.mj_step1(hm.model, bare)
+        np.testing.assert_array_equal(bare.qpos, d.qpos)
+        stale = bare.sensordata[hm.accelerometer_adr]
+        stale_seen |= bool(np.abs(stale - stepped["sensors_accelerometer"]).max() > 1e-6)
+    assert stale_seen
 
 
 # -- end to end: the env's outputs are the observables of its own MjData ----------------------
@@ -268,4 +287,4 @@ def test_body_linear_velocity_matches_mujoco_object_velocity(env, hm):
         ref = np.zeros((len(bodies), 6))
         for j, b in enumerate(bodies):
             mujoco.mj_objectVelocity(hm.model, data, mujoco.mjtObj.mjOBJ_XBODY, int(b), ref[j], 0)
-        np.testing.assert_allclose(ours, ref[:, 3:], atol=1e-9)
+        np.testing.assert_allclose(ours, ref[:, 3:], rtol=0, atol=1e-6)

@@ -1,5 +1,8 @@
+# @package _global_
 # No decoder: the policy outputs the 56 joint targets directly (thesis section 6.1).
-name: simple
-decoder: null
-init_std: 0.5      # MoCapAct's no_low_level transfer setting
-action_bound: 1.0  # joint targets in [-1, 1]
+arch:
+  name: simple
+  init_std: 0.5      # MoCapAct's no_low_level transfer setting
+  action_bound: 1.0  # joint targets in [-1, 1]
+decoder:
+  name: null

@@ -25,8 +25,7 @@ def make_env(
     """
     base = FootstepEnv(env, task, reward, seed=seed, device=device)
     weights = {name: term.weight for name, term in base.reward_cfg.terms.items()}
-    transforms = [WeightedRewardSum(weights)]
-    if decoder is not None:
-        transforms.append(decoder)
-    transforms.append(ObservationAssembly(base.cfg.observation_keys))
+    # The decoder goes first: it keeps its own copy of the proprioception it decodes from.
+    transforms = [] if decoder is None else [decoder]
+    transforms += [WeightedRewardSum(weights), ObservationAssembly(base.cfg.observation_keys)]
     return TransformedEnv(base, Compose(*transforms))

@@ -4,8 +4,12 @@ MuJoCo releases the GIL inside mj_step, so a few threads each stepping a contigu
 MjData use all cores. The step follows dm_control's Euler-integrator convention
 (`Physics.step` with legacy_step): finish the pending step with mj_step2, run whole steps, then
 mj_step1 so that positions, velocities, position/velocity sensors and contacts describe the new
-state while acceleration sensors (touch, torque, accelerometer) lag one substep, exactly what
-dm_control's observables return after a control step.
+state. dm_control's locomotion tasks (corridors, go_to_target, reference_pose tracking, which
+MoCapAct's data comes from) set the action through `walker.apply_action`, a binding write that
+marks the mjcf.Physics dirty, so the first observable read after the control step runs
+`physics.forward()`: their acceleration-stage sensors (touch, torque, accelerometer) describe the
+new state too. The acceleration stage is therefore recomputed once after mj_step1 (mj_forwardSkip
+from the velocity stage, the same values as mj_forward); it does not change the dynamics.
 """
 
 from __future__ import annotations
@@ -82,6 +86,7 @@ class PhysicsBatch:
             if substeps > 1:
                 mujoco.mj_step(model, data, substeps - 1)
             mujoco.mj_step1(model, data)
+            mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
             self._after_change(i)
 
     def _after_change(self, i: int) -> None:

@@ -7,26 +7,25 @@ from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from footsteps.config import ArchConfig, Config
+from footsteps.config import Config, DecoderConfig
 from footsteps.envs import factory
 from footsteps.ppo import models
 from footsteps.ppo.normalization import ReturnNormalizer
 
 
-def make_decoder(arch: ArchConfig):
+def make_decoder(d: DecoderConfig):
     """The LowLevelDecoder transform of arch=locomotion|general; None for arch=simple."""
-    if arch.decoder is None:
+    if d.name is None and d.checkpoint is None:
         return None
-    from footsteps.decoders import LowLevelDecoder, load_decoder_checkpoint, resolve_checkpoint
+    from footsteps.decoders import LowLevelDecoder, resolve_checkpoint
 
-    d = arch.decoder
     path = resolve_checkpoint(d.name, d.checkpoint, d.cache_dir, auto_fetch=d.auto_fetch)
-    return LowLevelDecoder(load_decoder_checkpoint(path), max_latent=d.max_latent)
+    return LowLevelDecoder.from_checkpoint(path, max_latent=d.max_latent)
 
 
 def make_env(cfg: Config, seed: int | None = None, env_cfg=None) -> TransformedEnv:
     env = factory.make_env(
-        env_cfg or cfg.env, cfg.task, cfg.reward, decoder=make_decoder(cfg.arch), seed=seed,
+        env_cfg or cfg.env, cfg.task, cfg.reward, decoder=make_decoder(cfg.decoder), seed=seed,
         device=cfg.device,
     )
     env.append_transform(RewardSum(in_keys=["reward"], out_keys=["episode_reward"]))
@@ -39,7 +38,7 @@ def make_models(cfg: Config, env: TransformedEnv):
     if abs(bound - cfg.arch.action_bound) > 1e-6:
         raise ValueError(
             f"arch.action_bound={cfg.arch.action_bound} but the env's action box is +-{bound}; "
-            "for a decoder arch set arch.decoder.max_latent and arch.action_bound alike"
+            "for a decoder arch set decoder.max_latent and arch.action_bound alike"
         )
     observation_size = env.observation_spec["observation"].shape[-1]
     return models.make_models(
