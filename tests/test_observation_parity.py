@@ -170,8 +170,9 @@ def test_stepped_states_match_dm_control(env, hm):
             torque_nonzero |= bool(np.abs(ours["sensors_torque"]).max() > 1e-3)
         if td["done"].any():
             td = env.reset(td.set("_reset", td["done"].clone()))
-    # Both feet (foot and toes sensors, the last four) touched the floor at some point.
-    assert touched[-4:].any() and torque_nonzero
+    # Both feet's sole sensors touched the floor at some point, and torques were nonzero.
+    feet = [list(hm.touch_adr).index(a) for a in hm.foot_touch_adr[:, 0]]
+    assert touched[feet].all() and torque_nonzero
 
 
 def dm_control_control_step(hm, snapshot, action):

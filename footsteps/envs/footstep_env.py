@@ -119,15 +119,18 @@ class FootstepEnv(EnvBase):
             step_box_size=(planner.stair_tread, planner.stair_width, stair_top),
             platform_size=(planner.platform_length, planner.stair_width, stair_top),
         )
-        self.physics = PhysicsBatch(self.hm, n, self.cfg.num_threads or None)
         self.stand = load_stand_pose(self.hm, self.cfg.stand_pose)
+        self.rewards = RewardTermSet(self._reward_mapping())  # validates before threads start
         self.clock = PhaseClock(self.task.phase, self.cfg.control_timestep)
         self.dwell_steps = seconds_to_steps(self.task.targets.dwell_time, self.cfg.control_timestep)
         self._upright_inv = self.stand.root_quat * np.array([1.0, -1.0, -1.0, -1.0])
+        self.physics = PhysicsBatch(self.hm, n, self.cfg.num_threads or None)
         self._sole_offset = self._stand_sole_offset()
-        self.rewards = RewardTermSet(self._reward_mapping())
         self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators)
         self.curriculum_frames = 0  # collected frames; the trainer keeps it current
+        # > 0: count the frames here instead (collector workers, footsteps.training.collectors):
+        # each step adds frame_scale * num_envs, frame_scale = number of workers.
+        self.frame_scale = 0
         self.diverged_count = 0
         self._rngs = self._spawn_rngs(seed)
         self._make_specs()
@@ -215,6 +218,8 @@ class FootstepEnv(EnvBase):
         self.physics.step(action)
         ep = self.episode
         ep.step_count += 1
+        if self.frame_scale:
+            self.curriculum_frames += self.frame_scale * self.cfg.num_envs
         ep.phase = self.clock.advance(ep.phase)
 
         arrays, contacts = self.physics.arrays, self.physics.contacts
@@ -406,8 +411,9 @@ class FootstepEnv(EnvBase):
         obs.update(self._task_observations())
         out = {k: torch.as_tensor(v, dtype=torch.float32, device=dev) for k, v in obs.items()}
         ep = self.episode
-        out["step_count"] = torch.as_tensor(ep.step_count, device=dev).reshape(n, 1)
-        out["footsteps_reached"] = torch.as_tensor(ep.reached, device=dev).reshape(n, 1)
+        # Copies: the counters change in place later, outputs already handed out must not.
+        out["step_count"] = torch.tensor(ep.step_count, device=dev).reshape(n, 1)
+        out["footsteps_reached"] = torch.tensor(ep.reached, device=dev).reshape(n, 1)
         if terminated is None:
             terminated = truncated = np.zeros(n, dtype=bool)
         flags = {

@@ -93,12 +93,3 @@ def body_linear_velocity(s: SimArrays, bodies: np.ndarray, root_body: int) -> np
     offset = s.xpos[:, bodies] - s.subtree_com[:, root_body, None]
     return lin + np.cross(ang, offset)
 
-
-def root_yaw(hm: HumanoidModel, s: SimArrays) -> np.ndarray:
-    """Heading of the root's forward axis in the world xy plane.
-
-    The CMU humanoid faces its local -y? No: dm_control's walker faces local +x after the
-    upright quaternion; the heading is taken from the root frame's x axis.
-    """
-    xmat = root_xmat(hm, s)
-    return np.arctan2(xmat[:, 1, 0], xmat[:, 0, 0])
