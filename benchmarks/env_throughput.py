@@ -14,10 +14,13 @@ within a second or so, so every number includes resets. It prints
       0.6 m (each reset recompiles the MJCF, composer's default), wrapped by TorchRL's
       DMControlWrapper, 1 env (and TorchRL's ParallelEnv of 2 of them unless --no-parallel);
   (d) the ratios ours@64 / physics@64 (target >= 0.75) and ours@64 / composer (target >= 5),
-      and the peak RSS of a fresh process that builds and runs the 64-env env.
+      and the peak RSS of a fresh process that builds and runs the 64-env env (and 1 env).
 
-The contenders are measured in interleaved rounds (--repeats) so that background load on the
-machine affects them alike; each cell is the median over the rounds, [min-max] beside it.
+The contenders are measured in interleaved rounds (--repeats) of --seconds each, so that
+background load on the machine affects them alike; the table gives the median, best and worst
+round. The two headline ratios are also measured on their own as back-to-back window pairs in
+alternating order (--pairs, --pair-seconds); the median over the pairs cancels most of the load
+drift and is what the targets are checked on.
 
     python benchmarks/env_throughput.py            # ~2-3 min on a 2-core machine
     python benchmarks/env_throughput.py --quick    # ~20 s, rough numbers
@@ -257,6 +260,20 @@ def _parallel_composer_worker(state: dict):  # module level: picklable for Paral
     return make_composer_torchrl(state)
 
 
+def paired_ratio(a, b, pairs: int, seconds: float) -> list[float]:
+    """rate(a) / rate(b) from back-to-back windows, order alternating (ab, ba, ab, ...), so that
+    load drifting on the machine hits both sides of each pair alike."""
+    ratios = []
+    for k in range(pairs):
+        order = (a, b) if k % 2 == 0 else (b, a)
+        rates = {}
+        for c in order:
+            steps, elapsed, _ = c.run(seconds)
+            rates[id(c)] = steps / elapsed
+        ratios.append(rates[id(a)] / rates[id(b)])
+    return ratios
+
+
 # ---------------------------------------------------------------------------------------------
 # Memory (in a fresh process) and profile.
 # ---------------------------------------------------------------------------------------------
@@ -331,10 +348,15 @@ def profile_ours(num_envs: int, threads: int, steps: int, top: int) -> None:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--quick", action="store_true", help="~20 s run (short windows, no ParallelEnv)")
+    p.add_argument("--quick", action="store_true",
+                   help="~20 s run (short windows, no ParallelEnv, no extra rows)")
     p.add_argument("--seconds", type=float, default=None,
-                   help="timed seconds per contender per round (default 7, quick 0.8)")
-    p.add_argument("--repeats", type=int, default=None, help="interleaved rounds (default 3, quick 2)")
+                   help="timed seconds per contender per round (default 2.2, quick 0.4)")
+    p.add_argument("--repeats", type=int, default=None, help="interleaved rounds (default 4, quick 2)")
+    p.add_argument("--pairs", type=int, default=None,
+                   help="back-to-back window pairs per headline ratio (default 8, quick 3)")
+    p.add_argument("--pair-seconds", type=float, default=None,
+                   help="seconds per window of a pair (default 1.0, quick 0.3)")
     p.add_argument("--warmup", type=int, default=10, help="untimed steps per contender")
     p.add_argument("--threads", type=int, default=CORES, help="physics threads (default: all cores)")
     p.add_argument("--num-envs", type=int, nargs="+", default=[1, 8, 64])
@@ -346,20 +368,27 @@ def main(argv=None) -> None:
     p.add_argument("--profile", action="store_true", help="cProfile our env at the largest num_envs")
     p.add_argument("--profile-steps", type=int, default=300)
     p.add_argument("--rss-child", type=int, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--profile-child", type=int, default=None, help=argparse.SUPPRESS)
     p.add_argument("--rss-steps", type=int, default=300, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
 
     if args.rss_child is not None:
         rss_child(args.rss_child, args.rss_steps, args.threads)
         return
+    if args.profile_child is not None:
+        profile_ours(args.profile_child, args.threads, args.profile_steps, top=30)
+        return
 
-    seconds = args.seconds if args.seconds is not None else (0.8 if args.quick else 7.0)
-    repeats = args.repeats if args.repeats is not None else (2 if args.quick else 3)
+    seconds = args.seconds if args.seconds is not None else (0.4 if args.quick else 2.2)
+    repeats = args.repeats if args.repeats is not None else (2 if args.quick else 4)
     warmup = 3 if args.quick else args.warmup
+    pairs = args.pairs if args.pairs is not None else (3 if args.quick else 8)
+    pair_seconds = args.pair_seconds if args.pair_seconds is not None else (0.3 if args.quick else 1.0)
     if args.quick:
-        args.no_parallel = True
+        args.no_parallel = args.no_extra = True
     big = max(args.num_envs)
     t_start = time.perf_counter()
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
 
     # Peak RSS first, while this process is still small: Linux keeps ru_maxrss across
     # fork + exec, so a child started later would report this process's peak instead.
@@ -376,8 +405,10 @@ def main(argv=None) -> None:
     print(f"env throughput: {CORES} cores, {args.threads} physics threads, torch {torch.__version__} "
           f"({torch.get_num_threads()} intra-op threads), torchrl {torchrl.__version__}, "
           f"mujoco {mujoco.__version__}")
-    print(f"{repeats} interleaved rounds x {seconds:g} s per contender, {warmup} warm-up steps; "
-          "random actions in [-1, 1]")
+    print(f"load average at start {load[0]:.2f} (1 min): other processes on the machine "
+          "slow every row; compare rows of one run, not across runs")
+    print(f"{repeats} interleaved rounds x {seconds:g} s per contender, {warmup} warm-up steps, then "
+          f"{pairs} window pairs x {pair_seconds:g} s per headline ratio; random actions in [-1, 1]")
 
     hm, state = standing_state()
     contenders = []
@@ -398,6 +429,13 @@ def main(argv=None) -> None:
     for _ in range(repeats):
         for c in contenders:
             results[c.name].append(c.run(seconds))
+    by_name = {c.name: c for c in contenders}
+    ours_c = by_name[f"ours  num_envs={big}"]
+    paired = {
+        "physics": paired_ratio(ours_c, by_name[f"physics-only  {big} envs, {args.threads} threads"],
+                                pairs, pair_seconds),
+        "composer": paired_ratio(ours_c, by_name["composer+DMControlWrapper  1 env"], pairs, pair_seconds),
+    }
     for c in contenders:
         c.close()
 
@@ -413,45 +451,60 @@ def main(argv=None) -> None:
 
     # -- table ----------------------------------------------------------------------------------
     def rate(name):
+        """(median, best, worst) control steps/s over the rounds."""
         rates = [s / e for s, e, _ in results[name]]
-        return statistics.median(rates), min(rates), max(rates)
+        return statistics.median(rates), max(rates), min(rates)
 
     print()
-    header = f"{'contender':<46} {'control steps/s':>16} {'[min-max]':>17} {'steps':>8} {'episodes':>9} {'ep. len':>8}"
+    header = (f"{'contender':<46} {'median steps/s':>14} {'best':>7} {'worst':>7} {'steps':>7} "
+              f"{'episodes':>8} {'ep.len':>6}")
     print(header)
     print("-" * len(header))
     for name, runs in results.items():
-        med, lo, hi = rate(name)
+        med, best, worst = rate(name)
         steps = sum(s for s, _, _ in runs)
         eps = sum(e for _, _, e in runs)
-        ep_len = f"{steps / eps:8.1f}" if eps else f"{'-':>8}"
-        print(f"{name:<46} {med:16,.0f} {f'[{lo:,.0f}-{hi:,.0f}]':>17} {steps:8d} {eps:9d} {ep_len}")
-    print("(steps and episodes are totals over the timed windows; 'episodes' counts dones = resets;"
-          f"\n physics-only = physics steps/s / {hm.control_substeps} substeps)")
+        ep_len = f"{steps / eps:6.1f}" if eps else f"{'-':>6}"
+        print(f"{name:<46} {med:14,.0f} {best:7,.0f} {worst:7,.0f} {steps:7d} {eps:8d} {ep_len}")
+    print("control steps/s over the rounds (median, best, worst); steps and episodes (dones = resets)"
+          f"\nare totals over all timed windows; physics-only = physics steps/s / {hm.control_substeps} substeps")
 
-    ours_big = rate(f"ours  num_envs={big}")[0]
-    phys_big = rate(f"physics-only  {big} envs, {args.threads} threads")[0]
-    phys_one = rate("physics-only  1 env, 1 thread")[0]
-    comp_one = rate("composer+DMControlWrapper  1 env")[0]
-    print()
-    r1 = ours_big / phys_big
-    r2 = ours_big / comp_one
-    print(f"ours@{big} / physics-only@{big}:        {r1:6.2f}   (target >= 0.75: {'met' if r1 >= 0.75 else 'NOT met'})")
-    print(f"ours@{big} / composer (1 env):        {r2:6.2f}x  (target >= 5x:   {'met' if r2 >= 5 else 'NOT met'})")
+    ours = rate(f"ours  num_envs={big}")
+    phys = rate(f"physics-only  {big} envs, {args.threads} threads")
+    phys_one = rate("physics-only  1 env, 1 thread")
+    comp = rate("composer+DMControlWrapper  1 env")
+    ok = lambda r, t: "met" if r >= t else "NOT met"  # noqa: E731
+    print(f"\n{'ratio':<40} {'paired':>7} {'[IQR]':>13} {'table':>7}  target (on the paired median)")
+    for label, key, table, target in (
+        (f"ours@{big} / physics-only@{big}", "physics", ours[0] / phys[0], 0.75),
+        (f"ours@{big} / composer 1 env", "composer", ours[0] / comp[0], 5.0),
+    ):
+        q1, med, q3 = np.percentile(paired[key], [25, 50, 75])
+        print(f"{label:<40} {med:7.2f} {f'[{q1:.2f}-{q3:.2f}]':>13} {table:7.2f}  >= {target:g}: "
+              f"{ok(med, target)}")
     pname = "composer ParallelEnv(2)  2 envs"
     if pname in results:
-        print(f"ours@{big} / composer ParallelEnv(2): {ours_big / rate(pname)[0]:6.2f}x")
-    print(f"physics-only@{big} / physics-only@1:  {phys_big / phys_one:6.2f}   (thread scaling over {args.threads} threads)")
+        print(f"{f'ours@{big} / composer ParallelEnv(2)':<40} {'':>7} {'':>13} {ours[0] / rate(pname)[0]:7.2f}")
+    print(f"{f'physics-only@{big} / physics-only@1':<40} {'':>7} {'':>13} {phys[0] / phys_one[0]:7.2f}"
+          f"  (thread scaling over {args.threads} threads)")
+    print(f"paired: median [quartiles] of {pairs} back-to-back {pair_seconds:g} s window pairs, order "
+          "alternating; table: ratio of the table's medians")
     if rss:
         print()
-        for r in rss:
+        for r in rss:  # VmHWM of a fresh process; ru_maxrss agrees when nothing leaked in
             print(f"peak RSS, fresh process, num_envs={r['num_envs']:<3} ({r['steps']} steps): "
                   f"{r['peak_hwm_mib']:7.1f} MiB  (ru_maxrss {r['ru_maxrss_mib']:.1f} MiB; after imports "
                   f"{r['imports_hwm_mib']:.1f}, after build {r['build_hwm_mib']:.1f})")
-    print(f"\ntotal wall time {time.perf_counter() - t_start:.0f} s")
+    if hasattr(os, "getloadavg"):
+        print(f"\nload average at the end {os.getloadavg()[0]:.2f} (1 min; this benchmark itself "
+              f"adds up to {args.threads})")
+    print(f"total wall time {time.perf_counter() - t_start:.0f} s")
 
-    if args.profile:
-        profile_ours(big, args.threads, args.profile_steps, top=25)
+    if args.profile:  # in a fresh process: ParallelEnv changes torch's threads in this one
+        sys.stdout.flush()
+        subprocess.run([sys.executable, os.path.abspath(__file__), "--profile-child", str(big),
+                        "--profile-steps", str(args.profile_steps), "--threads", str(args.threads)],
+                       cwd=ROOT)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ from torchrl.envs import EnvBase
 
 from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
 from footsteps.rewards import RewardTermSet
-from footsteps.sim.batch import PhysicsBatch
+from footsteps.sim.batch import InitialState, PhysicsBatch
 from footsteps.sim.model import HIDDEN_Z, HumanoidModel, build_humanoid_model
 from footsteps.sim.observations import body_linear_velocity, walker_observations
 from footsteps.sim.stand_pose import load_stand_pose
@@ -140,7 +140,7 @@ class FootstepEnv(EnvBase):
     def _stand_sole_offset(self) -> float:
         """Height of the foot body origins above the sole when standing (foot -> sole point)."""
         data = self.physics.datas[0]
-        self._write_pose(data, self.stand.joints, np.zeros(2), 0.0, ground=0.0)
+        data.qpos[:] = self._pose_qpos(self.stand.joints, np.zeros(2), 0.0, ground=0.0)
         mujoco.mj_kinematics(self.hm.model, data)
         return float(data.xpos[self.hm.foot_bodies, 2].mean())
 
@@ -208,8 +208,11 @@ class FootstepEnv(EnvBase):
             ids = np.arange(self.cfg.num_envs)
         else:
             ids = np.flatnonzero(mask.reshape(self.cfg.num_envs).cpu().numpy())
-        for i in ids:
-            self._reset_one(int(i))
+        states = [self._reset_one(int(i)) for i in ids]
+        self.physics.reset_envs(ids, states)
+        if len(ids):
+            self.episode.prev_action[ids] = np.stack([s.act for s in states])  # = the ctrl set
+            self.episode.prev_torque[ids] = self.physics.arrays.sensordata[ids][:, self.hm.torque_adr]
         self._move_markers(ids)
         return self._output(terms=None, terminated=None, truncated=None)
 
@@ -283,15 +286,15 @@ class FootstepEnv(EnvBase):
             action = np.clip(action, -1.0, 1.0)
         return action
 
-    def _write_pose(self, data, joints, root_xy, root_yaw, ground) -> np.ndarray:
+    def _pose_qpos(self, joints, root_xy, root_yaw, ground) -> np.ndarray:
         hm = self.hm
         adr = hm.root_qpos_adr
-        data.qpos[:] = hm.model.qpos0
-        data.qpos[adr : adr + 2] = root_xy[:2]
-        data.qpos[adr + 2] = ground + self.stand.root_height
-        data.qpos[adr + 3 : adr + 7] = _quat_mul(_yaw_quat(root_yaw), self.stand.root_quat)
-        data.qpos[hm.joint_qpos_adr] = joints
-        return data.qpos.copy()
+        qpos = hm.model.qpos0.copy()
+        qpos[adr : adr + 2] = root_xy[:2]
+        qpos[adr + 2] = ground + self.stand.root_height
+        qpos[adr + 3 : adr + 7] = _quat_mul(_yaw_quat(root_yaw), self.stand.root_quat)
+        qpos[hm.joint_qpos_adr] = joints
+        return qpos
 
     def _initial_activation(self, joints: np.ndarray) -> np.ndarray:
         """Position targets that hold the pose: the actuators' normalized joint angles."""
@@ -303,7 +306,8 @@ class FootstepEnv(EnvBase):
     def _sample_stair_height(self, rng) -> float:
         return float(self.task.curriculum.sample_stair_height(rng, self.curriculum_frames))
 
-    def _reset_one(self, i: int) -> None:
+    def _reset_one(self, i: int) -> InitialState:
+        """Sample env i's next episode; returns the physics state to restore."""
         rng, rand, ep = self._rngs[i], self.cfg.randomization, self.episode
         phase = self.clock.initial_phase(rng, 1, tuple(rand.initial_phase))[0]
         # Phase 0 starts the right swing, so the left foot holds footstep 0.
@@ -320,19 +324,20 @@ class FootstepEnv(EnvBase):
         low, high = self.hm.joint_range.T
         joints = np.clip(joints, low, high)
 
-        data = self.physics.datas[i]
-        qpos = self._write_pose(data, joints, spawn_xy, spawn_yaw, plan.start_height)
         mocap_pos, mocap_quat = self._box_poses(plan, spawn_xy, spawn_yaw)
-        self.physics.reset_env(i, qpos, self._initial_activation(joints), mocap_pos, mocap_quat)
-
+        state = InitialState(
+            qpos=self._pose_qpos(joints, spawn_xy, spawn_yaw, plan.start_height),
+            act=self._initial_activation(joints),
+            mocap_pos=mocap_pos,
+            mocap_quat=mocap_quat,
+        )
         ep.footsteps[i] = place_in_world(plan.footsteps, spawn_xy, spawn_yaw)
         ep.index[i] = ep.dwell[i] = ep.step_count[i] = ep.reached[i] = 0
         ep.phase[i] = phase
         ep.standing[i] = plan.mode == "standing"
         ep.mode[i] = PLAN_MODES.index(plan.mode)
         ep.ground_z[i] = plan.start_height
-        ep.prev_action[i] = self.physics.datas[i].ctrl
-        ep.prev_torque[i] = self.physics.arrays.sensordata[i, self.hm.torque_adr]
+        return state
 
     def _box_poses(self, plan, spawn_xy, spawn_yaw) -> tuple[np.ndarray, np.ndarray]:
         """Mocap poses of every mocap body for this plan: boxes placed, the rest hidden."""

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -23,11 +24,21 @@ import numpy as np
 from footsteps.sim.model import HumanoidModel
 from footsteps.sim.observations import SimArrays
 
-_BAD_WARNINGS = (
+_BAD_WARNINGS = np.array([
     mujoco.mjtWarning.mjWARN_BADQACC,
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
-)
+], dtype=np.int64)
+
+
+@dataclass
+class InitialState:
+    """What a reset writes into an env's MjData (velocities start at zero)."""
+
+    qpos: np.ndarray
+    act: np.ndarray
+    mocap_pos: np.ndarray
+    mocap_quat: np.ndarray
 
 
 class ContactSummary:
@@ -46,6 +57,10 @@ class PhysicsBatch:
         self.arrays = SimArrays.empty(hm, num_envs)
         self.contacts = ContactSummary(num_envs)
         self.diverged = np.zeros(num_envs, dtype=bool)
+        # Contact pairs as [ngeom, ngeom] tables, so a step's contacts are classified by indexing.
+        foot = hm.foot_geom_side >= 0
+        self._self_pair = np.outer(hm.walker_geom, hm.walker_geom)
+        self._foot_ground_pair = np.outer(foot, hm.ground_geom) | np.outer(hm.ground_geom, foot)
         threads = num_threads or os.cpu_count() or 1
         threads = max(1, min(threads, num_envs))
         bounds = np.linspace(0, num_envs, threads + 1).astype(int)
@@ -91,47 +106,49 @@ class PhysicsBatch:
 
     def _after_change(self, i: int) -> None:
         data = self.datas[i]
-        self.diverged[i] = any(data.warning[w].number > 0 for w in _BAD_WARNINGS) or not (
+        self.diverged[i] = data.warning.number[_BAD_WARNINGS].any() or not (
             np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
         )
         self.arrays.gather(i, data)
         self._summarize_contacts(i, data)
 
     def _summarize_contacts(self, i: int, data) -> None:
-        hm = self.hm
         ground_z, self_collision = np.nan, False
         if data.ncon:
-            geom = data.contact.geom
-            g1, g2 = geom[:, 0], geom[:, 1]
-            self_collision = bool((hm.walker_geom[g1] & hm.walker_geom[g2]).any())
-            foot_ground = ((hm.foot_geom_side[g1] >= 0) & hm.ground_geom[g2]) | (
-                (hm.foot_geom_side[g2] >= 0) & hm.ground_geom[g1]
-            )
+            contact = data.contact
+            g1, g2 = contact.geom.T
+            self_collision = self._self_pair[g1, g2].any()
+            foot_ground = self._foot_ground_pair[g1, g2]
             if foot_ground.any():
-                ground_z = float(data.contact.pos[foot_ground, 2].min())
+                ground_z = contact.pos[foot_ground, 2].min()
         self.contacts.ground_z[i] = ground_z
         self.contacts.self_collision[i] = self_collision
 
     # -- resets -----------------------------------------------------------------------------
 
-    def reset_env(
-        self,
-        i: int,
-        qpos: np.ndarray,
-        act: np.ndarray,
-        mocap_pos: np.ndarray,
-        mocap_quat: np.ndarray,
-    ) -> None:
-        """Restore env i to a new initial state (zero velocity) without recompiling."""
-        data = self.datas[i]
-        mujoco.mj_resetData(self.model, data)
-        data.qpos[:] = qpos
-        data.act[:] = act
-        data.ctrl[:] = act
-        data.mocap_pos[:] = mocap_pos
-        data.mocap_quat[:] = mocap_quat
-        mujoco.mj_forward(self.model, data)
-        self._after_change(i)
+    def reset_envs(self, ids: np.ndarray, states: list[InitialState]) -> None:
+        """Restore envs `ids` to new initial states without recompiling, on the thread pool."""
+        self._pending_resets = dict(zip(ids.tolist(), states))
+        bounds = np.linspace(0, len(ids), len(self._chunks) + 1).astype(int)
+        chunks = [ids[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        if self._pool is None or len(chunks) < 2:
+            for chunk in chunks:
+                self._reset_chunk(chunk)
+        else:
+            for future in [self._pool.submit(self._reset_chunk, c) for c in chunks]:
+                future.result()
+
+    def _reset_chunk(self, ids: np.ndarray) -> None:
+        for i in ids:
+            state, data = self._pending_resets[int(i)], self.datas[i]
+            mujoco.mj_resetData(self.model, data)
+            data.qpos[:] = state.qpos
+            data.act[:] = state.act
+            data.ctrl[:] = state.act
+            data.mocap_pos[:] = state.mocap_pos
+            data.mocap_quat[:] = state.mocap_quat
+            mujoco.mj_forward(self.model, data)
+            self._after_change(i)
 
     def set_markers(self, mocap_ids: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
         """Move mocap bodies (target markers) of every env: pos [N, k, 3], quat [N, k, 4]."""

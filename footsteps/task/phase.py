@@ -122,7 +122,7 @@ class PhaseClock:
 
         Phase 0 starts the right swing; half a cycle (floored) starts the left swing.
         """
-        fractions = rng.choice(np.asarray(choices, dtype=float), size=n)
+        fractions = np.asarray(choices, dtype=float)[rng.integers(len(choices), size=n)]
         return np.floor(fractions * self.period).astype(np.int64) % self.period
 
     def swing(self, phi: np.ndarray) -> np.ndarray:
