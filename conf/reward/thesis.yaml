@@ -1,5 +1,5 @@
 # Thesis Eq. 5.1 / Table 5.2. A weight of 0 skips the term; params go to the term function
-# (footsteps/rewards/terms.py), e.g. reward.terms.step.params.hit_scale=0.3.
+# (footsteps/rewards/terms.py), e.g. +reward.terms.step.params.hit_scale=0.3 (the + adds a key).
 terms:
   grf: {weight: 0.15}
   spd: {weight: 0.15}

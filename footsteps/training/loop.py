@@ -51,16 +51,20 @@ class Trainer:
             torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
         self.config_dict = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
-        (self.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(self.config_dict))
-
-        self.env = make_env(cfg, seed=cfg.seed)
-        self.actor, self.critic, self.obs_norm = make_models(cfg, self.env)
-        self.loss, self.advantage, self.return_norm = make_loss(cfg, self.actor, self.critic)
-        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.algo.lr)
-        self.frames = 0
-        self.updates = 0
-        self._resume()
         self.collector = None
+        self.env = make_env(cfg, seed=cfg.seed)
+        try:
+            self.actor, self.critic, self.obs_norm = make_models(cfg, self.env)
+            self.loss, self.advantage, self.return_norm = make_loss(cfg, self.actor, self.critic)
+            self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.algo.lr)
+            self.frames = 0
+            self.updates = 0
+            self._resume()
+        except BaseException:
+            self.env.close()
+            raise
+        # Written after a successful resume check, so a refused resume leaves the run as it was.
+        (self.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(self.config_dict))
         self.logger = MetricsLogger(cfg.logger, self.run_dir, self.config_dict, self.run_dir.name)
 
     # -- checkpoints ------------------------------------------------------------------------
@@ -171,7 +175,15 @@ class Trainer:
             for idx in torch.randperm(flat.numel()).split(algo.minibatch_size):
                 if stop:
                     return {}
-                out = self.loss(flat[idx])
+                batch = flat[idx]
+                if algo.target_kl is not None:
+                    # As SB3: skip the step on a minibatch the policy has already moved too far on.
+                    kl = self.approx_kl(batch)
+                    stats["approx_kl"] = stats.get("approx_kl", 0.0) + kl
+                    if kl > 1.5 * algo.target_kl:
+                        kl_stopped = True
+                        break
+                out = self.loss(batch)
                 loss = out["loss_objective"] + out["loss_critic"]
                 if "loss_entropy" in out.keys():
                     loss = loss + out["loss_entropy"]
@@ -184,17 +196,21 @@ class Trainer:
                     if key in out.keys():
                         stats[key] = stats.get(key, 0.0) + float(out[key].detach().mean())
                 stats["grad_norm"] = stats.get("grad_norm", 0.0) + float(grad_norm)
-                if algo.target_kl is not None and float(out["kl_approx"].mean()) > 1.5 * algo.target_kl:
-                    kl_stopped = True
-                    break
             if kl_stopped:
                 break
         self.obs_norm.update(flat.get("observation"))
-        result = {f"loss/{k}": v / steps for k, v in stats.items()}
+        result = {f"loss/{k}": v / max(steps, 1) for k, v in stats.items()}
         result["loss/minibatch_steps"] = steps
         result["loss/kl_early_stop"] = float(kl_stopped)
         result["loss/action_std"] = float(self.actor.module[0].module.log_std.detach().exp().mean())
         return result
+
+    @torch.no_grad()
+    def approx_kl(self, batch: TensorDictBase) -> float:
+        """KL(old || new) estimated as mean((r - 1) - log r), r = pi_new / pi_old (never < 0)."""
+        log_prob = self.actor.get_dist(batch).log_prob(batch.get("action"))
+        log_ratio = log_prob - batch.get(self.loss.tensor_keys.sample_log_prob)
+        return float((torch.expm1(log_ratio) - log_ratio).mean())
 
     def close(self) -> None:
         if self.collector is not None:

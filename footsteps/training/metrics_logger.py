@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import os
+import uuid
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -56,7 +57,7 @@ class MetricsLogger:
         import wandb
 
         id_file = self.run_dir / "wandb_run_id"
-        run_id = id_file.read_text().strip() if id_file.exists() else wandb.util.generate_id()
+        run_id = id_file.read_text().strip() if id_file.exists() else uuid.uuid4().hex[:8]
         id_file.write_text(run_id)
         mode = cfg.mode or os.environ.get("WANDB_MODE") or "offline"
         return wandb.init(

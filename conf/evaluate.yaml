@@ -1,0 +1,19 @@
+# python -m footsteps.evaluate run=PATH: evaluate a trained run (footsteps/evaluation/schema.py).
+defaults:
+  - evaluate_schema
+  - override hydra/job_logging: stdout
+  - _self_
+
+run: ???
+modes: [standing, forward, backward, lateral, curved, stairs]
+episodes: 5
+seed: 0
+video: true
+
+# Outputs go to out_dir (default <run>/eval); Hydra itself writes nothing.
+hydra:
+  output_subdir: null
+  run:
+    dir: .
+  job:
+    chdir: false

@@ -1,0 +1,219 @@
+"""compare_runs: several evaluated runs side by side (the thesis's three architectures).
+
+For each run the evaluation in <run>/eval/metrics.json is read, or made first (with the
+compare config's `evaluate` settings) where there is none. Outputs (out_dir): compare.html,
+table8_1.csv (one block per architecture: the mean over its runs of each run's maximum),
+table8_1_runs.csv (per run), success.csv (per run and mode) and success_by_arch.csv, and the
+figures learning_curves.png (Fig 8.2, every run) and success.png.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from footsteps.evaluation import plots, report
+from footsteps.evaluation.files import write_csv, write_json
+from footsteps.evaluation.joints import LEGS, QUANTITIES, TABLE_JOINTS, table_rows
+from footsteps.evaluation.learning_curves import read_curves
+from footsteps.evaluation.runs import RunError, find_sweep_runs, locate_run
+from footsteps.evaluation.schema import EVAL_MODES
+
+log = logging.getLogger("footsteps.compare")
+
+ARCH_ORDER = ("general", "locomotion", "simple")  # the thesis's Table 8.1 order
+ARCH_LABELS = {"simple": "None", "locomotion": "Locomotion", "general": "General"}
+ARCH_COLORS = {"simple": "tab:red", "locomotion": "tab:blue", "general": "tab:green"}
+SUCCESS_METRICS = ("plan_fraction", "fall_rate", "footsteps_reached", "episode_length",
+                   "touchdown_distance", "reward")
+
+
+def _metrics_for(path: str | Path, cfg) -> dict:
+    files = locate_run(path)
+    metrics_file = files.run_dir / "eval" / "metrics.json"
+    if metrics_file.is_file() and not cfg.reevaluate:
+        metrics = json.loads(metrics_file.read_text())
+        if "modes" in metrics and "table_8_1" in metrics:
+            log.info("%s: using %s", files.run_dir, metrics_file)
+            return metrics
+        log.warning("%s is incomplete; evaluating again", metrics_file)
+    from footsteps.evaluation.pipeline import evaluate_run
+
+    ecfg = copy.deepcopy(cfg.evaluate)
+    ecfg.run, ecfg.out_dir = str(files.run_dir if files.config_file else files.checkpoint), None
+    log.info("%s: no evaluation yet; evaluating", files.run_dir)
+    return evaluate_run(ecfg)
+
+
+def _labels(entries: list[dict]) -> None:
+    counts = defaultdict(int)
+    for e in entries:
+        e["label"] = f"{e['arch']}/seed{e['seed']}"
+        counts[e["label"]] += 1
+    for e in entries:
+        if counts[e["label"]] > 1:
+            e["label"] = f"{e['label']} ({Path(e['run']).name})"
+
+
+def _mean_block(blocks: list[dict]) -> dict:
+    return {
+        q: {leg: {c: float(np.mean([b[q][leg][c] for b in blocks])) for c, _ in TABLE_JOINTS}
+            for leg, _ in LEGS}
+        for q, _ in QUANTITIES
+    }
+
+
+def _mean_or_none(values):
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+def compare_runs(cfg) -> dict:
+    """Compare the runs of a CompareConfig; returns the summary written to compare.json."""
+    paths = [str(p) for p in cfg.runs]
+    if cfg.sweep:
+        paths += [str(p) for p in find_sweep_runs(cfg.sweep)]
+    if not paths:
+        raise RunError("nothing to compare: pass runs=[RUN_A,RUN_B,...] or sweep=MULTIRUN_DIR")
+    checked = []
+    for p in paths:  # every path checked before any (slow) evaluation
+        try:
+            locate_run(p)
+            checked.append(p)
+        except RunError as err:
+            if not cfg.skip_incomplete:
+                raise RunError(f"{err}\n(skip_incomplete=true leaves such runs out)") from err
+            log.warning("left out: %s", err)
+    paths = checked
+    if not paths:
+        raise RunError("no complete runs to compare")
+    out = Path(cfg.out_dir).expanduser() if cfg.out_dir else (
+        Path(cfg.sweep).expanduser() / "compare" if cfg.sweep else Path("compare"))
+    out.mkdir(parents=True, exist_ok=True)
+
+    entries = []
+    for p in paths:
+        m = _metrics_for(p, cfg)
+        entries.append({"run": m["run"], "arch": m["arch"], "seed": m.get("train_seed", 0),
+                        "frames": m.get("frames"), "metrics": m})
+    _labels(entries)
+    archs = sorted({e["arch"] for e in entries},
+                   key=lambda a: (ARCH_ORDER.index(a) if a in ARCH_ORDER else len(ARCH_ORDER), a))
+    modes = [m for m in EVAL_MODES if any(m in e["metrics"]["modes"] for e in entries)]
+
+    # Table 8.1: one block per architecture (mean over its runs), and per run.
+    blocks = {a: _mean_block([e["metrics"]["table_8_1"] for e in entries if e["arch"] == a]) for a in archs}
+    t81_rows = sorted((row for a in archs for row in table_rows(blocks[a], ARCH_LABELS.get(a, a))),
+                      key=lambda r: [q for q, _ in QUANTITIES].index(r["quantity"]))  # stable
+    t81_run_rows = [{"run": e["label"], **row} for e in entries
+                    for row in table_rows(e["metrics"]["table_8_1"], ARCH_LABELS.get(e["arch"], e["arch"]))]
+
+    # Success per mode.
+    success_rows = []
+    for e in entries:
+        for mode in modes:
+            values = e["metrics"]["modes"].get(mode)
+            if values is None:
+                continue
+            success_rows.append({"run": e["label"], "arch": e["arch"], "mode": mode,
+                                 **{k: values.get(k) for k in SUCCESS_METRICS}})
+    arch_rows = []
+    for a in archs:
+        for mode in modes:
+            rows = [r for r in success_rows if r["arch"] == a and r["mode"] == mode]
+            if rows:
+                arch_rows.append({"arch": a, "mode": mode, "runs": len(rows),
+                                  **{k: _mean_or_none([r[k] for r in rows]) for k in SUCCESS_METRICS}})
+
+    # Figures.
+    curves = {e["label"]: read_curves(Path(e["run"]) / "metrics.csv") for e in entries}
+    colors = {e["label"]: ARCH_COLORS.get(e["arch"]) for e in entries}
+    paths_png = {
+        "learning_curves": plots.plot_learning_curves(
+            curves, out / "learning_curves.png", colors=colors,
+            title="Fig 8.2: mean episode length and reward vs env steps, all runs"),
+        "success": _plot_success(arch_rows, archs, modes, out / "success.png"),
+    }
+
+    write_csv(out / "table8_1.csv", t81_rows)
+    write_csv(out / "table8_1_runs.csv", t81_run_rows)
+    write_csv(out / "success.csv", success_rows)
+    write_csv(out / "success_by_arch.csv", arch_rows)
+    run_rows = [{"run": e["label"], "arch": e["arch"], "seed": e["seed"], "frames": e["frames"],
+                 "episodes": e["metrics"]["settings"].get("episodes"),
+                 "eval seed": e["metrics"]["settings"].get("seed"),
+                 "max_steps": e["metrics"]["settings"].get("max_steps"), "folder": e["run"]}
+                for e in entries]
+    sections = [
+        ("Runs", report.table(run_rows, left=("run", "arch", "folder"))),
+        ("Table 8.1: leg joint torques and speeds during forward walking",
+         '<p class="note">Per architecture: the mean over its runs of each run\'s maximum. '
+         "Per run: table8_1_runs.csv.</p>"
+         + report.table81({ARCH_LABELS.get(a, a): blocks[a] for a in archs})),
+        ("Fig 8.2: learning curves", report.figure(paths_png["learning_curves"], out,
+                                                   "Every run; colour by architecture.")),
+        ("Success per walking mode",
+         report.figure(paths_png["success"], out, "Mean over runs of each architecture.")
+         + "<h3>Per architecture</h3>"
+         + report.table(arch_rows, left=("arch", "mode"))
+         + "<h3>Per run</h3>" + report.table(success_rows, left=("run", "arch", "mode"))),
+    ]
+    sections.append(("Figs 8.3 and 8.4 per run", _per_run_figures(entries, out)))
+    report.write(out / "compare.html", report.page("footsteps: comparison of runs", sections))
+    summary = {
+        "runs": [{k: e[k] for k in ("label", "run", "arch", "seed", "frames")} for e in entries],
+        "archs": archs,
+        "modes": modes,
+        "table_8_1": {a: blocks[a] for a in archs},
+        "success_by_arch": arch_rows,
+        "plots": {k: p.name for k, p in paths_png.items()},
+        "report": "compare.html",
+    }
+    write_json(out / "compare.json", summary)
+    log.info("wrote %s", out / "compare.html")
+    summary["out_dir"] = str(out)
+    return summary
+
+
+def _per_run_figures(entries: list[dict], out: Path) -> str:
+    """Each run's own foot speed, force and phase figures, from its <run>/eval/plots."""
+    parts = []
+    for e in entries:
+        eval_dir = Path(e["run"]) / "eval"
+        figs = [(eval_dir / e["metrics"].get("plots", {}).get(k, ""), caption)
+                for k, caption in (("fig8_3a_foot_speeds", "foot speeds"),
+                                   ("fig8_3b_foot_forces", "foot contact forces"),
+                                   ("fig8_4_foot_phases", "foot phases"))]
+        figs = [(p, c) for p, c in figs if p.is_file()]
+        if figs:
+            parts.append(f"<h3>{report.esc(e['label'])}</h3>"
+                         + "".join(report.figure(p, out, f"{e['label']}: {c}.") for p, c in figs))
+    return "".join(parts) or '<p class="note">(no per-run figures found in the runs\' eval folders)</p>'
+
+
+def _plot_success(arch_rows: list[dict], archs: list[str], modes: list[str], path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(max(8, 1.6 * len(modes) + 4), 3.8))
+    width = 0.8 / max(len(archs), 1)
+    x = np.arange(len(modes))
+    for ax, key, title in ((axes[0], "plan_fraction", "fraction of the plan completed"),
+                           (axes[1], "fall_rate", "fall rate")):
+        for k, arch in enumerate(archs):
+            values = []
+            for mode in modes:
+                row = next((r for r in arch_rows if r["arch"] == arch and r["mode"] == mode), None)
+                values.append(np.nan if row is None or row[key] is None else row[key])
+            ax.bar(x - 0.4 + width * (k + 0.5), values, width, label=arch, color=ARCH_COLORS.get(arch))
+        ax.set_xticks(x, modes, fontsize=8)
+        ax.set_ylim(0, 1.05)
+        ax.set_title(title)
+        ax.grid(axis="y", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return plots._save(fig, path)

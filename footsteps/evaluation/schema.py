@@ -1,0 +1,75 @@
+"""Structured schemas of `python -m footsteps.evaluate` and `python -m footsteps.compare`.
+
+Registered in Hydra's ConfigStore as `evaluate_schema` and `compare_schema`, the first entries
+of conf/evaluate.yaml and conf/compare.yaml, so a misspelled key or a wrong type fails at start.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+# The walking modes of thesis Fig 8.1, plus stairs (forward plans at full curriculum height).
+EVAL_MODES = ("standing", "forward", "backward", "lateral", "curved", "stairs")
+
+
+@dataclass
+class CameraConfig:
+    """A free camera that follows the root: lookat = root position, fixed angles."""
+
+    distance: float = 3.5  # m
+    azimuth: float = 90.0  # degrees, relative to the walker's heading at spawn (90: side view)
+    elevation: float = -15.0  # degrees
+    relative_azimuth: bool = True  # False: azimuth in the world frame
+
+
+@dataclass
+class VideoConfig:
+    width: int = 480
+    height: int = 360  # at most the model's offscreen buffer (640 x 480)
+    frame_skip: int = 1  # render every k-th env step (fps = 1 / (k * control_timestep))
+    max_frames: Optional[int] = None  # None: the whole first episode of each mode
+    shadows: bool = False  # off: about 5x faster with software (llvmpipe) EGL
+    reflections: bool = False
+    camera: CameraConfig = field(default_factory=CameraConfig)
+
+
+@dataclass
+class EvaluateConfig:
+    run: str = MISSING  # a run folder (config.yaml + checkpoints/checkpoint.pt) or a checkpoint
+    modes: list[str] = field(default_factory=lambda: list(EVAL_MODES))
+    episodes: int = 5  # per mode
+    seed: int = 0  # env seed of every mode: the same spawns and plans for every run
+    num_envs: Optional[int] = None  # parallel simulations; None: min(episodes, run's num_envs)
+    max_steps: Optional[int] = None  # episode truncation; None: the run's env.termination.max_steps
+    out_dir: Optional[str] = None  # None: <run>/eval
+    analysis_mode: str = "forward"  # mode of Table 8.1 and Figs 8.3-8.4 (first mode if absent)
+    video: bool = True
+    render: VideoConfig = field(default_factory=VideoConfig)  # how videos are rendered
+    wandb: Optional[bool] = None  # None: true when the run logged to wandb
+    wandb_mode: Optional[str] = None  # None: $WANDB_MODE, else offline
+    decoder_checkpoint: Optional[str] = None  # replaces the run's decoder file (moved runs)
+    device: str = "cpu"
+    torch_threads: int = 0  # 0: torch's default
+
+
+@dataclass
+class CompareConfig:
+    runs: list[str] = field(default_factory=list)  # run folders or checkpoint files
+    sweep: Optional[str] = None  # a Hydra multirun folder: every subfolder with a config.yaml
+    out_dir: Optional[str] = None  # None: <sweep>/compare, else ./compare
+    reevaluate: bool = False  # evaluate again even where <run>/eval/metrics.json exists
+    skip_incomplete: bool = False  # leave out (with a warning) runs without a checkpoint
+    # How runs without an evaluation are evaluated (written to <run>/eval as usual).
+    evaluate: EvaluateConfig = field(
+        default_factory=lambda: EvaluateConfig(run="", video=False, wandb=False)
+    )
+
+
+def register_configs() -> None:
+    cs = ConfigStore.instance()
+    cs.store(name="evaluate_schema", node=EvaluateConfig)
+    cs.store(name="compare_schema", node=CompareConfig)

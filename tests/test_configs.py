@@ -1,0 +1,323 @@
+"""Every config group composes into the typed `Config`; bad keys, types and values fail at start.
+
+Compose with Hydra's compose API (the same config search path as `python -m footsteps.train`),
+instantiate with OmegaConf.to_object, build the env of each architecture at tiny size, check
+`experiment=paper` against the thesis (Table 7.1), and check the errors a user sees.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.errors import ConfigCompositionException, MissingConfigException
+from omegaconf import OmegaConf, open_dict
+
+from footsteps.config import Config, register_configs
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+GROUPS = ("arch", "env", "task", "reward", "algo", "collector", "logger", "experiment")
+DECODER_ARCHS = ("locomotion", "general")
+EMBED = {"locomotion": 7, "general": 9}  # different sizes: the latent box is read from the file
+THESIS_REWARD_WEIGHTS = {  # thesis Table 5.2
+    "grf": 0.15, "spd": 0.15, "step": 0.45, "orient": 0.05,
+    "height": 0.05, "upper": 0.05, "action": 0.05, "torque": 0.05,
+}
+
+register_configs()
+
+
+def compose_config(overrides=(), return_hydra_config=False):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose("config", overrides=list(overrides), return_hydra_config=return_hydra_config)
+
+
+def make_config(overrides=()) -> Config:
+    return OmegaConf.to_object(compose_config(overrides))
+
+
+def options(group: str) -> list[str]:
+    """The yaml files of a group (whatever is present, including options added later)."""
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+@pytest.fixture(scope="module")
+def decoder_checkpoints(tmp_path_factory):
+    from footsteps.decoders.testing import write_mocapact_checkpoint
+
+    folder = tmp_path_factory.mktemp("decoders")
+    return {
+        arch: write_mocapact_checkpoint(folder / f"{arch}.ckpt", embed_size=EMBED[arch], seed=i)[0]
+        for i, arch in enumerate(DECODER_ARCHS)
+    }
+
+
+# -- every option of every group ---------------------------------------------------------------
+
+
+def test_groups_are_present():
+    for group in GROUPS:
+        assert options(group), f"conf/{group}/ has no options"
+    assert set(options("arch")) >= {"simple", "locomotion", "general"}
+    assert set(options("logger")) >= {"wandb", "csv", "none"}
+    assert set(options("experiment")) >= {"paper", "smoke"}
+    assert set(options("algo")) >= {"ppo"}
+
+
+@pytest.mark.parametrize(
+    "group,option", [(g, o) for g in GROUPS for o in options(g)], ids=lambda v: str(v)
+)
+def test_every_option_instantiates(group, option):
+    cfg = make_config([f"{group}={option}"])
+    assert isinstance(cfg, Config)
+    # Nested nodes are the schema's dataclasses, not dicts.
+    for name in ("arch", "decoder", "env", "task", "reward", "algo", "collector", "logger"):
+        node = getattr(cfg, name)
+        assert not isinstance(node, dict), f"cfg.{name} is a {type(node).__name__}"
+    if group == "arch":
+        assert cfg.arch.name == option
+        assert (cfg.decoder.name is None) == (option == "simple")
+    if group == "collector":
+        assert cfg.collector.name == option
+    if group == "logger":
+        assert cfg.logger.backend == option
+    if group == "experiment":
+        assert cfg.experiment == option
+
+
+def test_hydra_launcher_options_compose():
+    from hydra.utils import get_class
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        launchers = GlobalHydra.instance().config_loader().get_group_options("hydra/launcher")
+    own = sorted(p.stem for p in (CONF / "hydra" / "launcher").glob("*.yaml"))
+    assert set(own) <= set(launchers)
+    assert "basic" in launchers
+    for launcher in launchers:
+        cfg = compose_config([f"hydra/launcher={launcher}"], return_hydra_config=True)
+        target = cfg.hydra.launcher._target_
+        assert get_class(target), target
+        # The job config itself still instantiates.
+        with open_dict(cfg):
+            del cfg["hydra"]
+        assert isinstance(OmegaConf.to_object(cfg), Config)
+
+
+# -- each architecture's env at tiny size --------------------------------------------------------
+
+
+@pytest.mark.parametrize("arch", ["simple", *DECODER_ARCHS])
+def test_arch_env_action_spec(arch, decoder_checkpoints):
+    """Paper-sized models on a 2-env batch: the action box, and a short rollout through it."""
+    from footsteps.training.builders import make_env, make_models
+
+    overrides = [f"arch={arch}", "experiment=paper", "env.num_envs=2", "env.num_threads=1"]
+    if arch != "simple":
+        overrides.append(f"decoder.checkpoint={decoder_checkpoints[arch]}")
+    cfg = make_config(overrides)
+    env = make_env(cfg, seed=0)
+    try:
+        spec = env.action_spec
+        size = 56 if arch == "simple" else EMBED[arch]
+        bound = 1.0 if arch == "simple" else 3.0
+        assert tuple(spec.shape) == (2, size)
+        torch.testing.assert_close(spec.space.low, torch.full((2, size), -bound))
+        torch.testing.assert_close(spec.space.high, torch.full((2, size), bound))
+        # Whatever the policy acts in, the simulation receives 56 joint targets in [-1, 1].
+        base = env.base_env.action_spec
+        assert tuple(base.shape) == (2, 56)
+        assert float(base.space.low.min()) == -1.0 and float(base.space.high.max()) == 1.0
+
+        actor, critic, _ = make_models(cfg, env)  # checks arch.action_bound against the env
+        with torch.no_grad():
+            rollout = env.rollout(3, actor, break_when_any_done=False)
+            value = critic(rollout.select("observation").clone())
+        assert rollout.get("action").shape == (2, 3, size)
+        assert torch.isfinite(rollout.get(("next", "reward"))).all()
+        assert value.get("state_value").shape == (2, 3, 1)
+    finally:
+        env.close()
+
+
+# -- experiment=paper is thesis Table 7.1 --------------------------------------------------------
+
+
+@pytest.mark.parametrize("overrides", [["experiment=paper"], []], ids=["paper", "default"])
+@pytest.mark.parametrize("arch", ["simple", *DECODER_ARCHS])
+def test_paper_is_thesis_table_7_1(arch, overrides):
+    cfg = make_config([f"arch={arch}", *overrides])
+    algo = cfg.algo
+    assert cfg.experiment == "paper"
+    assert algo.total_frames == 100_000_000
+    assert algo.frames_per_batch == 57_600
+    assert algo.epochs == 4
+    assert algo.minibatch_size == 9_600
+    assert algo.clip_epsilon == 0.2
+    assert algo.target_kl == 0.3
+    assert algo.max_grad_norm == 1.0
+    assert algo.gae_lambda == 0.95
+    assert algo.gamma == 0.99
+    assert algo.entropy_coef == 0.0
+    assert algo.lr == 1e-4
+    assert algo.normalize_observations is True
+    assert algo.normalize_rewards is True
+    assert list(algo.hidden_sizes) == [1024, 1024, 1024]
+    assert algo.activation == "tanh"
+    assert cfg.task.curriculum.start_frames == 30e6
+    assert cfg.task.curriculum.end_frames == 80e6
+    assert cfg.task.curriculum.height(30e6) == 0.0
+    assert math.isclose(cfg.task.curriculum.height(80e6), cfg.task.curriculum.max_height)
+    assert math.isclose(cfg.task.curriculum.max_height, 0.1)
+    assert cfg.env.termination.max_steps == 800
+    assert {k: t.weight for k, t in cfg.reward.terms.items()} == THESIS_REWARD_WEIGHTS
+    # The batch splits into whole env steps and whole minibatches.
+    assert algo.frames_per_batch % cfg.env.num_envs == 0
+    assert algo.frames_per_batch % algo.minibatch_size == 0
+    if arch == "simple":
+        assert cfg.arch.action_bound == 1.0
+        assert cfg.decoder.name is None
+    else:
+        assert cfg.arch.init_std == 2.5
+        assert cfg.arch.action_bound == 3.0
+        assert cfg.decoder.max_latent == 3.0
+        assert cfg.decoder.name == arch
+
+
+def test_smoke_is_small():
+    cfg = make_config(["experiment=smoke"])
+    assert cfg.experiment == "smoke"
+    assert cfg.algo.total_frames <= 10_000
+    assert cfg.checkpoint_every == 1
+    assert cfg.algo.frames_per_batch % cfg.env.num_envs == 0
+
+
+def test_cli_override_reaches_the_typed_config():
+    cfg = make_config(["algo.lr=3e-4", "env.num_envs=5", "+reward.terms.step.params.hit_scale=0.3"])
+    assert cfg.algo.lr == 3e-4 and isinstance(cfg.algo.lr, float)
+    assert cfg.env.num_envs == 5 and isinstance(cfg.env.num_envs, int)
+    assert cfg.reward.terms["step"].params == {"hit_scale": 0.3}
+
+
+# -- errors at compose time (Hydra's message) ----------------------------------------------------
+
+
+def _message(err: BaseException) -> str:
+    parts = []
+    while err is not None:
+        parts.append(str(err))
+        err = err.__cause__ or err.__context__
+    return "\n".join(parts)
+
+
+def test_misspelled_key_fails_at_compose():
+    with pytest.raises(ConfigCompositionException) as err:
+        compose_config(["algo.lrr=1"])
+    assert "algo.lrr" in _message(err.value)
+
+
+@pytest.mark.parametrize(
+    "override,key",
+    [("algo.lr=abc", "algo.lr"), ("env.num_envs=x", "env.num_envs"), ("algo.epochs=1.5", "algo.epochs"),
+     ("algo.normalize_rewards=maybe", "algo.normalize_rewards")],
+)
+def test_wrong_type_fails_at_compose(override, key):
+    with pytest.raises(ConfigCompositionException) as err:
+        compose_config([override])
+    message = _message(err.value)
+    assert key in message
+    value = override.split("=", 1)[1]
+    assert f"Value '{value}'" in message  # OmegaConf's ValidationError names the bad value
+
+
+def test_unknown_option_lists_the_options():
+    with pytest.raises(MissingConfigException) as err:
+        compose_config(["arch=simpel"])
+    assert "simple" in str(err.value) and "locomotion" in str(err.value)
+
+
+def test_unknown_reward_term_on_the_command_line_fails_at_compose():
+    # The terms mapping is typed (name -> RewardTermConfig); a new name cannot be added from the
+    # command line. Its message is OmegaConf's, naming the override.
+    with pytest.raises(ConfigCompositionException) as err:
+        compose_config(["+reward.terms.bogus.weight=1"])
+    assert "reward.terms.bogus" in _message(err.value)
+
+
+# -- invalid values: a clear message at start ----------------------------------------------------
+
+
+def _run(cfg, tmp_path):
+    from footsteps.train import run_training
+
+    return run_training(cfg, tmp_path / "run")
+
+
+SMALL = ["experiment=smoke", "logger=none", "env.num_envs=2", "env.num_threads=1", "torch_threads=1"]
+
+
+@pytest.mark.parametrize(
+    "overrides,match",
+    [
+        (["algo.frames_per_batch=65", "algo.minibatch_size=65"], "multiple of env.num_envs"),
+        (["algo.frames_per_batch=64", "algo.minibatch_size=48"], "must divide algo.frames_per_batch"),
+        (["algo.frames_per_batch=64", "algo.minibatch_size=128"], "must divide algo.frames_per_batch"),
+        (["algo.frames_per_batch=64", "algo.minibatch_size=32", "algo.total_frames=32"],
+         "at least algo.frames_per_batch"),
+    ],
+)
+def test_invalid_batch_sizes_fail_at_start(overrides, match, tmp_path):
+    cfg = make_config(SMALL + overrides)
+    with pytest.raises(ValueError, match=match):
+        _run(cfg, tmp_path)
+
+
+@pytest.mark.parametrize(
+    "override,match",
+    [
+        ("env.action_bounds=foo", "env.action_bounds must be one of"),
+        ("env.num_envs=0", "env.num_envs must be >= 1"),
+        ("task.curriculum.start_frames=9", "start_frames"),
+    ],
+)
+def test_invalid_values_fail_when_instantiated(override, match):
+    overrides = [override] + (["task.curriculum.end_frames=1"] if "curriculum" in override else [])
+    with pytest.raises(ValueError, match=match):
+        make_config(overrides)
+
+
+def test_unknown_reward_term_in_a_config_file_fails_at_start(tmp_path):
+    # What a reward/<name>.yaml with a misspelled term gives: the env names the valid terms.
+    base = compose_config(SMALL)
+    OmegaConf.set_struct(base, False)  # as a config file merged into the terms mapping would
+    dcfg = OmegaConf.merge(base, {"reward": {"terms": {"bogus": {"weight": 1.0}}}})
+    cfg = OmegaConf.to_object(dcfg)
+    with pytest.raises(ValueError, match=r"unknown reward term 'bogus'.*grf"):
+        _run(cfg, tmp_path)
+
+
+def test_unknown_reward_param_fails_at_start(tmp_path):
+    cfg = make_config(SMALL + ["+reward.terms.step.params.bogus=1"])
+    with pytest.raises(ValueError, match=r"reward term 'step': unknown params"):
+        _run(cfg, tmp_path)
+
+
+@pytest.mark.parametrize(
+    "override,match",
+    [("logger.backend=foo", "logger.backend must be one of"), ("algo.activation=sigmoid", "algo.activation")],
+)
+def test_invalid_choices_fail_at_start(override, match, tmp_path):
+    cfg = make_config(SMALL + [override])
+    with pytest.raises(ValueError, match=match):
+        _run(cfg, tmp_path)
+
+
+def test_arch_bound_must_match_the_env(tmp_path, decoder_checkpoints):
+    cfg = make_config(SMALL + ["arch=locomotion", f"decoder.checkpoint={decoder_checkpoints['locomotion']}",
+                               "decoder.max_latent=2.0"])
+    with pytest.raises(ValueError, match="arch.action_bound"):
+        _run(cfg, tmp_path)
