@@ -57,13 +57,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-FALL_HEIGHT = 0.6
+from composer_baseline import composer_worker, make_composer_torchrl, standing_state  # noqa: E402
+
 CORES = os.cpu_count() or 1
-WALKER_OBSERVABLES = (
-    "joints_pos", "joints_vel", "actuator_activation", "body_height", "end_effectors_pos",
-    "appendages_pos", "world_zaxis", "orientation", "sensors_gyro", "sensors_velocimeter",
-    "sensors_accelerometer", "sensors_torque", "sensors_touch",
-)
 
 
 class Result:
@@ -206,76 +202,11 @@ class Ours:
 # -- baseline: the TorchRL tutorial's PPO on dm_control's composer env --------------------------
 
 
-def standing_state(seed: int = 0) -> dict:
-    """One standing spawn state of our env, so both sides start from the same pose."""
-    from footsteps.envs.config import EnvConfig
-    from footsteps.envs.footstep_env import FootstepEnv
-
-    base = FootstepEnv(EnvConfig(num_envs=1, num_threads=1), seed=seed)
-    base.reset()
-    d = base.physics.datas[0]
-    state = {"qpos": d.qpos.copy(), "act": d.act.copy()}
-    base.close()
-    return state
-
-
-def make_composer_env(state: dict, seed: int = 0):
-    """composer.Environment -> TorchRL's DMControlWrapper (with its type check relaxed)."""
-    import dm_env
-    from dm_control import composer
-    from dm_control.locomotion.arenas import floors
-    from dm_control.locomotion.walkers import cmu_humanoid
-    from torchrl.envs import DMControlWrapper
-
-    class FallTask(composer.Task):
-        def __init__(self):
-            self._walker = cmu_humanoid.CMUHumanoidPositionControlledV2020()
-            self._arena = floors.Floor(size=(20.0, 20.0))
-            self._arena.add_free_entity(self._walker)
-            for key in WALKER_OBSERVABLES:
-                getattr(self._walker.observables, key).enabled = True
-            self.set_timesteps(control_timestep=0.03, physics_timestep=0.005)
-
-        @property
-        def root_entity(self):
-            return self._arena
-
-        def initialize_episode(self, physics, random_state):
-            physics.data.qpos[:] = state["qpos"]
-            physics.data.act[:] = state["act"]
-            physics.data.ctrl[:] = state["act"]
-
-        def _fallen(self, physics) -> bool:
-            return float(physics.bind(self._walker.root_body).xpos[2]) < FALL_HEIGHT
-
-        def get_reward(self, physics):
-            return 0.0
-
-        def should_terminate_episode(self, physics):
-            return self._fallen(physics)
-
-        def get_discount(self, physics):
-            return 0.0 if self._fallen(physics) else 1.0
-
-    class ComposerWrapper(DMControlWrapper):
-        def _check_kwargs(self, kwargs):  # the one line: accept any dm_env.Environment
-            if not isinstance(kwargs.get("env"), dm_env.Environment):
-                raise TypeError("env must be a dm_env.Environment")
-
-    env = composer.Environment(FallTask(), random_state=np.random.RandomState(seed),
-                               strip_singleton_obs_buffer_dim=True)
-    return ComposerWrapper(env=env)
-
-
-def _composer_worker(state: dict):  # module level: picklable for ParallelEnv
-    return make_composer_env(state)
-
-
 def dmcontrol_wrapper_accepts_composer(state: dict) -> str:
     from dm_control import composer  # noqa: F401
     from torchrl.envs import DMControlWrapper
 
-    wrapped = make_composer_env(state)
+    wrapped = make_composer_torchrl(state)
     try:
         DMControlWrapper(env=wrapped._env)
         return "accepted"
@@ -349,10 +280,10 @@ class Baseline:
         if parallel:
             # num_threads: keep this process's torch threads (ParallelEnv would lower them), so
             # its update runs on as many threads as the others'.
-            base = ParallelEnv(parallel, _composer_worker, create_env_kwargs={"state": state},
+            base = ParallelEnv(parallel, composer_worker, create_env_kwargs={"state": state},
                                mp_start_method="spawn", num_threads=threads)
         else:
-            base = make_composer_env(state)
+            base = make_composer_torchrl(state)
         self.env = tutorial_env(base, args.obs_init_steps)
         torch.set_num_threads(threads)
         self.policy, value = tutorial_modules(self.env, [args.hidden] * 3)
@@ -465,7 +396,7 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory(prefix="train_throughput_") as tmp:
         tmp = Path(tmp)
         decoder = make_decoder_checkpoint(tmp) if any(a != "simple" for a in args.archs) else None
-        state = standing_state()
+        _, state = standing_state()
         print(f"DMControlWrapper(env=composer.Environment): {dmcontrol_wrapper_accepts_composer(state)}; "
               "the baseline relaxes that check in a one-line subclass")
         baseline = Baseline("tutorial PPO, composer", args, state)

@@ -92,6 +92,17 @@ class EpisodeState:
         )
 
 
+@dataclass
+class EpisodeStart:
+    """One sampled episode start: the physics state and the task's plan in the world."""
+
+    state: InitialState
+    footsteps: np.ndarray  # [S, 4]
+    phase: int
+    mode: str
+    start_height: float
+
+
 class FootstepEnv(EnvBase):
     """`num_envs` CMU humanoids following footstep plans, stepped as one batch."""
 
@@ -127,12 +138,13 @@ class FootstepEnv(EnvBase):
         self.physics = PhysicsBatch(self.hm, n, self.cfg.num_threads or None)
         self._sole_offset = self._stand_sole_offset()
         self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators)
-        self.curriculum_frames = 0  # collected frames; the trainer keeps it current
+        self._curriculum_frames = 0
         # > 0: count the frames here instead (collector workers, footsteps.training.collectors):
         # each step adds frame_scale * num_envs, frame_scale = number of workers.
         self.frame_scale = 0
         self.diverged_count = 0
         self._rngs = self._spawn_rngs(seed)
+        self._next_starts: list[EpisodeStart | None] = [None] * n
         self._make_specs()
 
     # -- construction -----------------------------------------------------------------------
@@ -184,10 +196,23 @@ class FootstepEnv(EnvBase):
             done=flag(), terminated=flag(), truncated=flag(), shape=(n,), device=self.device
         )
 
+    @property
+    def curriculum_frames(self) -> int:
+        """Collected frames, which set the stairs height of new plans; the trainer keeps it current."""
+        return self._curriculum_frames
+
+    @curriculum_frames.setter
+    def curriculum_frames(self, frames: int) -> None:
+        curriculum = self.task.curriculum
+        if curriculum.height(frames) != curriculum.height(self._curriculum_frames):
+            self._next_starts = [None] * self.cfg.num_envs  # drawn for another stair height
+        self._curriculum_frames = frames
+
     # -- TorchRL API ------------------------------------------------------------------------
 
     def _set_seed(self, seed: int | None) -> None:
         self._rngs = self._spawn_rngs(seed)
+        self._next_starts = [None] * self.cfg.num_envs
 
     def rng_state(self) -> list[dict]:
         """The per-simulation random streams, for checkpoints."""
@@ -201,6 +226,7 @@ class FootstepEnv(EnvBase):
             )
         for rng, state in zip(self._rngs, states):
             rng.bit_generator.state = state
+        self._next_starts = [None] * self.cfg.num_envs
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
@@ -208,7 +234,10 @@ class FootstepEnv(EnvBase):
             ids = np.arange(self.cfg.num_envs)
         else:
             ids = np.flatnonzero(mask.reshape(self.cfg.num_envs).cpu().numpy())
-        states = [self._reset_one(int(i)) for i in ids]
+        starts = [self._take_start(int(i)) for i in ids]
+        for i, start in zip(ids, starts):
+            self._begin_episode(int(i), start)
+        states = [start.state for start in starts]
         self.physics.reset_envs(ids, states)
         if len(ids):
             self.episode.prev_action[ids] = np.stack([s.act for s in states])  # = the ctrl set
@@ -218,7 +247,9 @@ class FootstepEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._checked_action(tensordict.get("action"))
-        self.physics.step(action)
+        self.physics.start_step(action)
+        self._prefetch_starts()  # numpy sampling, while MuJoCo runs without the GIL
+        self.physics.finish_step()
         ep = self.episode
         ep.step_count += 1
         if self.frame_scale:
@@ -306,9 +337,9 @@ class FootstepEnv(EnvBase):
     def _sample_stair_height(self, rng) -> float:
         return float(self.task.curriculum.sample_stair_height(rng, self.curriculum_frames))
 
-    def _reset_one(self, i: int) -> InitialState:
-        """Sample env i's next episode; returns the physics state to restore."""
-        rng, rand, ep = self._rngs[i], self.cfg.randomization, self.episode
+    def _sample_start(self, i: int) -> EpisodeStart:
+        """Draw env i's next episode from its own random stream."""
+        rng, rand = self._rngs[i], self.cfg.randomization
         phase = self.clock.initial_phase(rng, 1, tuple(rand.initial_phase))[0]
         # Phase 0 starts the right swing, so the left foot holds footstep 0.
         first_foot = LEFT if phase < self.clock.period // 2 else RIGHT
@@ -331,13 +362,31 @@ class FootstepEnv(EnvBase):
             mocap_pos=mocap_pos,
             mocap_quat=mocap_quat,
         )
-        ep.footsteps[i] = place_in_world(plan.footsteps, spawn_xy, spawn_yaw)
+        footsteps = place_in_world(plan.footsteps, spawn_xy, spawn_yaw)
+        return EpisodeStart(state, footsteps, int(phase), plan.mode, plan.start_height)
+
+    def _take_start(self, i: int) -> EpisodeStart:
+        start, self._next_starts[i] = self._next_starts[i], None
+        return start if start is not None else self._sample_start(i)
+
+    def _prefetch_starts(self) -> None:
+        """Draw the next episode of every env that used its prefetched one.
+
+        Each env's stream is consumed in the same order either way, so prefetching does not
+        change which episodes a seed gives (the stair height may lag by one batch of frames).
+        """
+        for i, start in enumerate(self._next_starts):
+            if start is None:
+                self._next_starts[i] = self._sample_start(i)
+
+    def _begin_episode(self, i: int, start: EpisodeStart) -> None:
+        ep = self.episode
+        ep.footsteps[i] = start.footsteps
         ep.index[i] = ep.dwell[i] = ep.step_count[i] = ep.reached[i] = 0
-        ep.phase[i] = phase
-        ep.standing[i] = plan.mode == "standing"
-        ep.mode[i] = PLAN_MODES.index(plan.mode)
-        ep.ground_z[i] = plan.start_height
-        return state
+        ep.phase[i] = start.phase
+        ep.standing[i] = start.mode == "standing"
+        ep.mode[i] = PLAN_MODES.index(start.mode)
+        ep.ground_z[i] = start.start_height
 
     def _box_poses(self, plan, spawn_xy, spawn_yaw) -> tuple[np.ndarray, np.ndarray]:
         """Mocap poses of every mocap body for this plan: boxes placed, the rest hidden."""

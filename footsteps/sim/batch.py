@@ -67,6 +67,7 @@ class PhysicsBatch:
         self._chunks = [range(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
         self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
         self._ctrl: np.ndarray | None = None
+        self._futures: list = []
 
     @property
     def num_envs(self) -> int:
@@ -77,20 +78,27 @@ class PhysicsBatch:
             self._pool.shutdown(wait=False)
             self._pool = None
 
-    def _map(self, fn) -> None:
-        if self._pool is None:
-            for chunk in self._chunks:
-                fn(chunk)
-        else:
-            for future in [self._pool.submit(fn, c) for c in self._chunks]:
-                future.result()
-
     # -- stepping ---------------------------------------------------------------------------
 
     def step(self, ctrl: np.ndarray) -> None:
         """Advance every env by one control step with joint targets `ctrl` [N, nu]."""
+        self.start_step(ctrl)
+        self.finish_step()
+
+    def start_step(self, ctrl: np.ndarray) -> None:
+        """Start the step on the pool and return: the caller may work while MuJoCo runs."""
         self._ctrl = ctrl
-        self._map(self._step_chunk)
+        if self._pool is None:
+            self._futures = []
+            for chunk in self._chunks:
+                self._step_chunk(chunk)
+        else:
+            self._futures = [self._pool.submit(self._step_chunk, c) for c in self._chunks]
+
+    def finish_step(self) -> None:
+        for future in self._futures:
+            future.result()
+        self._futures = []
 
     def _step_chunk(self, chunk: range) -> None:
         model, substeps = self.model, self.hm.control_substeps
