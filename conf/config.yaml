@@ -16,10 +16,22 @@ hydra:
   run:
     dir: runs/${arch.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
+    # Re-launching a sweep with the same hydra.sweep.dir skips its finished jobs and resumes the
+    # stopped ones (docs/sweeps.md); the job folder is the job's overrides, so it is the same on
+    # every launch and after a submitit requeue.
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra:job.override_dirname}
   job:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [resume, run_dir, logger, logger.mode, hydra.launcher.n_jobs]
+        # Settings that do not change what a job computes stay out of its folder name.
+        exclude_keys: [resume, run_dir, logger, logger.mode, logger.group, logger.project,
+          logger.entity, logger.tags, logger.progress_bar, torch_threads, env.num_threads,
+          checkpoint_every, hydra.launcher.n_jobs]
+  # hydra/launcher=: the plugins' basic, joblib, submitit_local, submitit_slurm (and ray once
+  # installed), and the project's slurm (conf/hydra/launcher/); launchers/README.md has commands.
+  callbacks:
+    # After a multirun: <sweep dir>/summary.csv and summary.md, one row per job.
+    sweep_summary:
+      _target_: footsteps.sweep_summary.SweepSummaryCallback

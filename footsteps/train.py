@@ -10,11 +10,13 @@ the end and on SIGTERM/SIGINT; running again in the same run folder continues fr
 from __future__ import annotations
 
 import logging
+import os
 import signal
+import threading
 from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from footsteps.config import Config, register_configs
 
@@ -23,14 +25,32 @@ register_configs()
 
 
 class StopRequest:
-    """Set by SIGTERM/SIGINT; the loop saves and exits at the next minibatch boundary."""
+    """Set by SIGTERM/SIGINT and by the scheduler's preemption signal (SIGUSR2, or
+    $SUBMITIT_PREEMPT_SIGNAL as submitit reads it); the loop saves and exits at the next
+    minibatch boundary. The handlers found on entry (e.g. submitit's requeue handler) stay in
+    `previous`, so a job wrapper (footsteps.training.jobs) can hand the signal on once the
+    checkpoint is written. Outside the main thread (thread pools) no handler is installed."""
 
     def __init__(self):
         self.signal: int | None = None
         self._previous = {}
 
+    @property
+    def previous(self) -> dict:
+        return dict(self._previous)
+
+    @staticmethod
+    def signals() -> list[int]:
+        sigs = [signal.SIGTERM, signal.SIGINT]
+        preempt = getattr(signal, "SIG" + os.environ.get("SUBMITIT_PREEMPT_SIGNAL", "USR2"), None)
+        if preempt is not None and preempt not in sigs:
+            sigs.append(preempt)
+        return sigs
+
     def __enter__(self):
-        for sig in (signal.SIGTERM, signal.SIGINT):
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        for sig in self.signals():
             self._previous[sig] = signal.signal(sig, self._handle)
         return self
 
@@ -62,12 +82,11 @@ def run_training(cfg: Config, run_dir: Path) -> dict:
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(dcfg: DictConfig) -> float:
-    from hydra.core.hydra_config import HydraConfig
+    # One run, or one job of a multirun (status file, skip when done, a failed job does not
+    # stop the sweep, per-job thread budget, wandb group): footsteps.training.jobs.
+    from footsteps.training.jobs import run_job
 
-    cfg: Config = OmegaConf.to_object(dcfg)
-    run_dir = Path(cfg.run_dir or HydraConfig.get().runtime.output_dir)
-    metrics = run_training(cfg, run_dir)
-    return float(metrics.get("train/episode_reward", float("nan")))
+    return run_job(dcfg)
 
 
 if __name__ == "__main__":

@@ -70,12 +70,7 @@ def make_loss(cfg: Config, actor, critic):
 
 
 def make_collector(cfg: Config, env: TransformedEnv, actor, total_frames: int) -> Collector:
-    if cfg.collector.backend != "direct":
-        raise NotImplementedError(f"collector.backend={cfg.collector.backend}")
-    return Collector(
-        env,
-        actor,
-        frames_per_batch=cfg.algo.frames_per_batch,
-        total_frames=total_frames,
-        device=cfg.device,
-    )
+    """The collector of `collector=` (single | multiprocess | ray): footsteps.training.collectors."""
+    from footsteps.training.collectors import make_collector as _make_collector
+
+    return _make_collector(cfg, env, actor, total_frames)
