@@ -1,15 +1,17 @@
 """Many MuJoCo simulations of one model, stepped together on a thread pool.
 
 MuJoCo releases the GIL inside mj_step, so a few threads each stepping a contiguous chunk of
-MjData use all cores. The step follows dm_control's Euler-integrator convention
-(`Physics.step` with legacy_step): finish the pending step with mj_step2, run whole steps, then
-mj_step1 so that positions, velocities, position/velocity sensors and contacts describe the new
-state. dm_control's locomotion tasks (corridors, go_to_target, reference_pose tracking, which
-MoCapAct's data comes from) set the action through `walker.apply_action`, a binding write that
-marks the mjcf.Physics dirty, so the first observable read after the control step runs
-`physics.forward()`: their acceleration-stage sensors (touch, torque, accelerometer) describe the
-new state too. The acceleration stage is therefore recomputed once after mj_step1 (mj_forwardSkip
-from the velocity stage, the same values as mj_forward); it does not change the dynamics.
+MjData use all cores; the per-env Python (copying results out) runs after the pool, serially.
+
+The step follows dm_control's Euler-integrator convention (`Physics.step` with legacy_step):
+finish the pending step with mj_step2, run whole steps, then mj_step1 so that positions,
+velocities, position/velocity sensors and contacts describe the new state. dm_control's
+locomotion tasks (corridors, go_to_target, reference_pose tracking, which MoCapAct's data comes
+from) set the action through `walker.apply_action`, a binding write that marks the mjcf.Physics
+dirty, so the first observable read after the control step runs `physics.forward()`: their
+acceleration-stage sensors (touch, torque, accelerometer) describe the new state too. The
+acceleration stage is therefore recomputed once after mj_step1 (mj_forwardSkip from the velocity
+stage, the same values as mj_forward); it does not change the dynamics.
 """
 
 from __future__ import annotations
@@ -99,6 +101,7 @@ class PhysicsBatch:
         for future in self._futures:
             future.result()
         self._futures = []
+        self._after_change(range(self.num_envs))
 
     def _step_chunk(self, chunk: range) -> None:
         model, substeps = self.model, self.hm.control_substeps
@@ -110,15 +113,21 @@ class PhysicsBatch:
                 mujoco.mj_step(model, data, substeps - 1)
             mujoco.mj_step1(model, data)
             mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 0)
-            self._after_change(i)
 
-    def _after_change(self, i: int) -> None:
-        data = self.datas[i]
-        self.diverged[i] = data.warning.number[_BAD_WARNINGS].any() or not (
-            np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
-        )
-        self.arrays.gather(i, data)
-        self._summarize_contacts(i, data)
+    def _after_change(self, ids) -> None:
+        """Copy out what the env reads, once the pool is done.
+
+        Kept off the worker threads: their Python between MuJoCo calls would contend for the
+        GIL and cost more thread scaling than this serial pass (~20 us per env) takes.
+        """
+        for i in ids:
+            data = self.datas[i]
+            self.diverged[i] = data.warning.number[_BAD_WARNINGS].any()
+            self.arrays.gather(i, data)
+            self._summarize_contacts(i, data)
+        rows = list(ids)
+        finite = np.isfinite(self.arrays.qpos[rows]).all(1) & np.isfinite(self.arrays.qvel[rows]).all(1)
+        self.diverged[rows] |= ~finite
 
     def _summarize_contacts(self, i: int, data) -> None:
         ground_z, self_collision = np.nan, False
@@ -145,6 +154,7 @@ class PhysicsBatch:
         else:
             for future in [self._pool.submit(self._reset_chunk, c) for c in chunks]:
                 future.result()
+        self._after_change(ids)
 
     def _reset_chunk(self, ids: np.ndarray) -> None:
         for i in ids:
@@ -156,7 +166,6 @@ class PhysicsBatch:
             data.mocap_pos[:] = state.mocap_pos
             data.mocap_quat[:] = state.mocap_quat
             mujoco.mj_forward(self.model, data)
-            self._after_change(i)
 
     def set_markers(self, mocap_ids: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
         """Move mocap bodies (target markers) of every env: pos [N, k, 3], quat [N, k, 4]."""
