@@ -252,6 +252,46 @@ def test_acceleration_sensors_describe_the_new_state(env, hm):
     assert stale_seen
 
 
+
+def test_reusing_the_acceleration_stage_is_bit_identical_to_mj_step2(hm):
+    """PhysicsBatch skips mj_step2's second constraint solve (only act_dot depends on ctrl);
+    over falls, contacts and random targets the states stay exactly those of plain mj_step2."""
+    from footsteps.sim.batch import PhysicsBatch, ctrl_only_sets_act_dot
+
+    assert ctrl_only_sets_act_dot(hm.model)
+    fast, plain = PhysicsBatch(hm, 2, num_threads=1), PhysicsBatch(hm, 2, num_threads=1)
+    plain._reuse_acceleration = False
+    rng = np.random.default_rng(5)
+    for batch in (fast, plain):
+        for d in batch.datas:
+            d.qpos[:] = hm.physics.data.qpos  # the walker's spawn pose, falling from there
+            mujoco.mj_forward(hm.model, d)
+    for _ in range(40):
+        ctrl = rng.uniform(-1, 1, (2, hm.num_actuators))
+        fast.step(ctrl)
+        plain.step(ctrl)
+    for a, b in zip(fast.datas, plain.datas):
+        assert a.ncon > 0
+        for field in ("qpos", "qvel", "act", "sensordata", "efc_force"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    fast.close()
+    plain.close()
+
+
+def test_acceleration_reuse_is_off_where_ctrl_drives_the_force():
+    from footsteps.sim.batch import ctrl_only_sets_act_dot
+
+    xml = """<mujoco><worldbody><body><joint name="j"/><geom size="0.1"/></body></worldbody>
+    <actuator>{}</actuator></mujoco>"""
+    motor = mujoco.MjModel.from_xml_string(xml.format('<motor joint="j"/>'))
+    early = mujoco.MjModel.from_xml_string(
+        xml.format('<general joint="j" dyntype="filter" dynprm="0.03" actearly="true"/>'))
+    filtered = mujoco.MjModel.from_xml_string(
+        xml.format('<position joint="j" kp="1" timeconst="0.03"/>'))
+    assert not ctrl_only_sets_act_dot(motor)
+    assert not ctrl_only_sets_act_dot(early)
+    assert ctrl_only_sets_act_dot(filtered)
+
 # -- end to end: the env's outputs are the observables of its own MjData ----------------------
 
 
