@@ -22,6 +22,7 @@ test: $(STAMP)  ## the test suite (PYTEST_ARGS="-m slow" for the slow ones)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/env_throughput.py
 	$(BIN)/python benchmarks/train_throughput.py
+	$(BIN)/python benchmarks/collector_throughput.py
 
 clean:
 	rm -rf $(VENV)
