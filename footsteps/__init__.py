@@ -23,3 +23,19 @@ def _default_gl_backend() -> None:
 
 
 _default_gl_backend()
+
+
+def quiet_library_warnings() -> None:
+    """Filter torchrl 0.14's DeprecationWarnings about its own weight-updater classes, raised
+    when it defines them at import (not about anything we call), so that every command does not
+    open with four of them. Called again after importing dm_control: its composer module sets
+    simplefilter("always", DeprecationWarning) at import, which puts them back."""
+    import warnings
+
+    warnings.filterwarnings(
+        "ignore", message=r"Creating \w+WeightUpdater which inherits from WeightUpdaterBase",
+        category=DeprecationWarning,
+    )
+
+
+quiet_library_warnings()

@@ -16,6 +16,10 @@ from dm_control import mjcf
 from dm_control.locomotion.arenas import floors
 from dm_control.locomotion.walkers import cmu_humanoid
 
+from footsteps import quiet_library_warnings
+
+quiet_library_warnings()  # dm_control's import re-enabled every DeprecationWarning
+
 # Observable names of dm_control's CMU humanoid, in the order of thesis Table 5.1.
 WALKER_OBSERVABLES = (
     "joints_pos",

@@ -171,6 +171,7 @@ class Trainer:
             self.advantage(data)
         flat = data.reshape(-1)
         stats, kl_stopped, steps = {}, False, 0
+        kl_sum, kl_tests = 0.0, 0
         for _ in range(algo.epochs):
             for idx in torch.randperm(flat.numel()).split(algo.minibatch_size):
                 if stop:
@@ -179,7 +180,7 @@ class Trainer:
                 if algo.target_kl is not None:
                     # As SB3: skip the step on a minibatch the policy has already moved too far on.
                     kl = self.approx_kl(batch)
-                    stats["approx_kl"] = stats.get("approx_kl", 0.0) + kl
+                    kl_sum, kl_tests = kl_sum + kl, kl_tests + 1
                     if kl > 1.5 * algo.target_kl:
                         kl_stopped = True
                         break
@@ -200,6 +201,9 @@ class Trainer:
                 break
         self.obs_norm.update(flat.get("observation"))
         result = {f"loss/{k}": v / max(steps, 1) for k, v in stats.items()}
+        if kl_tests:
+            # k3 estimate before each step (TorchRL's loss/kl_approx is k1, over the steps taken).
+            result["loss/kl_k3"] = kl_sum / kl_tests
         result["loss/minibatch_steps"] = steps
         result["loss/kl_early_stop"] = float(kl_stopped)
         result["loss/action_std"] = float(self.actor.module[0].module.log_std.detach().exp().mean())
