@@ -3,6 +3,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+TEST_STAMP := $(VENV)/.installed-test
 
 .PHONY: train test bench clean
 
@@ -13,10 +14,17 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test,launchers]'
 	touch $(STAMP)
 
+# The tests also run collector=ray and the Ray launcher on a local Ray instance. The plugin goes in
+# without its dependencies: it pins cloudpickle<3, which the joblib launcher's joblib refuses.
+$(TEST_STAMP): $(STAMP)
+	$(BIN)/pip install --quiet -e '.[ray]'
+	$(BIN)/pip install --quiet --no-deps hydra-ray-launcher==1.2.2
+	touch $(TEST_STAMP)
+
 train: $(STAMP)  ## the main job: arch=simple at thesis scale (override with ARGS="arch=locomotion ...")
 	$(BIN)/python -m footsteps.train $(ARGS)
 
-test: $(STAMP)  ## the test suite (PYTEST_ARGS="-m slow" for the slow ones)
+test: $(TEST_STAMP)  ## the test suite (PYTEST_ARGS="-m slow" for the slow ones)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 bench: $(STAMP)

@@ -4,7 +4,7 @@ The worker test runs the real training loop (Trainer.train) with 2 worker proces
 sizes, and checks every batch as the loop receives it: its size and layout, and that it was
 collected by the trainer's current policy - weights and observation-normalization buffers
 synced to the workers after each update - not by the initial one. collector=ray runs the same
-test where Ray is installed (not in the test extras: skipped in CI; see docs/sweeps.md).
+test on a local Ray instance (`make test` installs Ray; skipped where it is missing).
 """
 
 from __future__ import annotations

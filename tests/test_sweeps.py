@@ -247,7 +247,7 @@ def test_submitit_local_preempted_job_is_requeued_and_resumes(tmp_path):
     assert other["state"] == "done" and other["frames"] == 1024 and other["attempts"] == 1
 
 
-# -- Ray (where installed: not in the test extras) ------------------------------------------------
+# -- Ray (`make test` installs it; skipped where it is missing) --------------------------------
 
 
 def test_ray_launcher_preset_runs_the_sweep(tmp_path):
