@@ -138,13 +138,13 @@ class FootstepEnv(EnvBase):
         self.physics = PhysicsBatch(self.hm, n, self.cfg.num_threads or None)
         self._sole_offset = self._stand_sole_offset()
         self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators)
-        self._curriculum_frames = 0
+        # Collected frames, which set the stairs height of new plans; the trainer keeps it current.
+        self.curriculum_frames = 0
         # > 0: count the frames here instead (collector workers, footsteps.training.collectors):
         # each step adds frame_scale * num_envs, frame_scale = number of workers.
         self.frame_scale = 0
         self.diverged_count = 0
         self._rngs = self._spawn_rngs(seed)
-        self._next_starts: list[EpisodeStart | None] = [None] * n
         self._make_specs()
 
     # -- construction -----------------------------------------------------------------------
@@ -196,23 +196,10 @@ class FootstepEnv(EnvBase):
             done=flag(), terminated=flag(), truncated=flag(), shape=(n,), device=self.device
         )
 
-    @property
-    def curriculum_frames(self) -> int:
-        """Collected frames, which set the stairs height of new plans; the trainer keeps it current."""
-        return self._curriculum_frames
-
-    @curriculum_frames.setter
-    def curriculum_frames(self, frames: int) -> None:
-        curriculum = self.task.curriculum
-        if curriculum.height(frames) != curriculum.height(self._curriculum_frames):
-            self._next_starts = [None] * self.cfg.num_envs  # drawn for another stair height
-        self._curriculum_frames = frames
-
     # -- TorchRL API ------------------------------------------------------------------------
 
     def _set_seed(self, seed: int | None) -> None:
         self._rngs = self._spawn_rngs(seed)
-        self._next_starts = [None] * self.cfg.num_envs
 
     def rng_state(self) -> list[dict]:
         """The per-simulation random streams, for checkpoints."""
@@ -226,7 +213,6 @@ class FootstepEnv(EnvBase):
             )
         for rng, state in zip(self._rngs, states):
             rng.bit_generator.state = state
-        self._next_starts = [None] * self.cfg.num_envs
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
@@ -234,7 +220,7 @@ class FootstepEnv(EnvBase):
             ids = np.arange(self.cfg.num_envs)
         else:
             ids = np.flatnonzero(mask.reshape(self.cfg.num_envs).cpu().numpy())
-        starts = [self._take_start(int(i)) for i in ids]
+        starts = [self._sample_start(int(i)) for i in ids]
         for i, start in zip(ids, starts):
             self._begin_episode(int(i), start)
         states = [start.state for start in starts]
@@ -247,9 +233,9 @@ class FootstepEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._checked_action(tensordict.get("action"))
-        self.physics.start_step(action)
-        self._prefetch_starts()  # numpy sampling, while MuJoCo runs without the GIL
-        self.physics.finish_step()
+        # Nothing else runs while MuJoCo steps: Python on this thread would hold the GIL that
+        # the physics threads take back between MuJoCo calls (measured 19 % slower on 2 cores).
+        self.physics.step(action)
         ep = self.episode
         ep.step_count += 1
         if self.frame_scale:
@@ -364,20 +350,6 @@ class FootstepEnv(EnvBase):
         )
         footsteps = place_in_world(plan.footsteps, spawn_xy, spawn_yaw)
         return EpisodeStart(state, footsteps, int(phase), plan.mode, plan.start_height)
-
-    def _take_start(self, i: int) -> EpisodeStart:
-        start, self._next_starts[i] = self._next_starts[i], None
-        return start if start is not None else self._sample_start(i)
-
-    def _prefetch_starts(self) -> None:
-        """Draw the next episode of every env that used its prefetched one.
-
-        Each env's stream is consumed in the same order either way, so prefetching does not
-        change which episodes a seed gives (the stair height may lag by one batch of frames).
-        """
-        for i, start in enumerate(self._next_starts):
-            if start is None:
-                self._next_starts[i] = self._sample_start(i)
 
     def _begin_episode(self, i: int, start: EpisodeStart) -> None:
         ep = self.episode
