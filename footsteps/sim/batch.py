@@ -86,7 +86,6 @@ class PhysicsBatch:
         self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
         self._ctrl: np.ndarray | None = None
         self._reuse_acceleration = ctrl_only_sets_act_dot(hm.model)
-        self._futures: list = []
 
     @property
     def num_envs(self) -> int:
@@ -100,24 +99,18 @@ class PhysicsBatch:
     # -- stepping ---------------------------------------------------------------------------
 
     def step(self, ctrl: np.ndarray) -> None:
-        """Advance every env by one control step with joint targets `ctrl` [N, nu]."""
-        self.start_step(ctrl)
-        self.finish_step()
+        """Advance every env by one control step with joint targets `ctrl` [N, nu].
 
-    def start_step(self, ctrl: np.ndarray) -> None:
-        """Start the step on the pool and return: the caller may work while MuJoCo runs."""
+        The calling thread only waits meanwhile: Python running beside the pool would hold the
+        GIL that the physics threads take back between MuJoCo calls.
+        """
         self._ctrl = ctrl
         if self._pool is None:
-            self._futures = []
             for chunk in self._chunks:
                 self._step_chunk(chunk)
         else:
-            self._futures = [self._pool.submit(self._step_chunk, c) for c in self._chunks]
-
-    def finish_step(self) -> None:
-        for future in self._futures:
-            future.result()
-        self._futures = []
+            for future in [self._pool.submit(self._step_chunk, c) for c in self._chunks]:
+                future.result()
         self._after_change(range(self.num_envs))
 
     def _step_chunk(self, chunk: range) -> None:
