@@ -63,34 +63,31 @@ def plot_learning_curves(runs: dict[str, dict], path, colors: dict[str, str] | N
     return _save(fig, path)
 
 
-def plot_foot_speeds(trace, path, title: str | None = None) -> Path:
-    """Fig 8.3a: speed of each foot vs env steps during one episode."""
+def _plot_per_foot(values: np.ndarray, ylabel: str, title: str, path) -> Path:
+    """One line per foot ([T, 2] values) against env steps."""
     fig, ax = plt.subplots(figsize=(10, 3.5))
-    steps = np.arange(1, trace.length + 1)
+    steps = np.arange(1, len(values) + 1)
     for k in range(2):
-        ax.plot(steps, trace.foot_speed[:, k], color=FOOT_COLORS[k], label=FOOT_LABELS[k])
+        ax.plot(steps, values[:, k], color=FOOT_COLORS[k], label=FOOT_LABELS[k])
     ax.set_xlabel("environment steps")
-    ax.set_ylabel("foot speed [m/s]")
+    ax.set_ylabel(ylabel)
     ax.legend()
     ax.grid(alpha=0.3)
-    ax.set_title(title or f"Fig 8.3a: foot speeds ({trace.mode}, episode {trace.episode})")
+    ax.set_title(title)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_foot_speeds(trace, path, title: str | None = None) -> Path:
+    """Fig 8.3a: speed of each foot vs env steps during one episode."""
+    title = title or f"Fig 8.3a: foot speeds ({trace.mode}, episode {trace.episode})"
+    return _plot_per_foot(trace.foot_speed[: trace.length], "foot speed [m/s]", title, path)
 
 
 def plot_foot_forces(trace, path, title: str | None = None) -> Path:
     """Fig 8.3b: contact force on each foot (foot + toes touch sensors) vs env steps."""
-    fig, ax = plt.subplots(figsize=(10, 3.5))
-    steps = np.arange(1, trace.length + 1)
-    for k in range(2):
-        ax.plot(steps, trace.foot_force[:, k], color=FOOT_COLORS[k], label=FOOT_LABELS[k])
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("contact force [N]")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    ax.set_title(title or f"Fig 8.3b: foot contact forces ({trace.mode}, episode {trace.episode})")
-    fig.tight_layout()
-    return _save(fig, path)
+    title = title or f"Fig 8.3b: foot contact forces ({trace.mode}, episode {trace.episode})"
+    return _plot_per_foot(trace.foot_force[: trace.length], "contact force [N]", title, path)
 
 
 def plot_phase_timeline(trace, segments: list[PhaseSegment], path, title: str | None = None) -> Path:
