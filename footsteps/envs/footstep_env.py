@@ -11,6 +11,7 @@ policy input and summing the reward are transforms (footsteps.envs.transforms).
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -309,7 +310,10 @@ class FootstepEnv(EnvBase):
         qpos = hm.model.qpos0.copy()
         qpos[adr : adr + 2] = root_xy[:2]
         qpos[adr + 2] = ground + self.stand.root_height
-        qpos[adr + 3 : adr + 7] = _quat_mul(_yaw_quat(root_yaw), self.stand.root_quat)
+        # yaw quaternion (cos, 0, 0, sin of yaw/2) times the stand orientation, written out.
+        c, s = math.cos(root_yaw / 2), math.sin(root_yaw / 2)
+        w, x, y, z = self.stand.root_quat
+        qpos[adr + 3 : adr + 7] = (c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w)
         qpos[hm.joint_qpos_adr] = joints
         return qpos
 

@@ -43,6 +43,6 @@ class StairsCurriculum:
 
         k is drawn even while the height is 0, so the random stream does not depend on frames.
         """
-        k = rng.choice((-1.0, 1.0))
+        k = 2.0 * rng.integers(2) - 1.0  # Generator.choice costs 5x more per reset
         height = self.height(frames)
         return float(k * height) if height > 0 else 0.0

@@ -177,8 +177,11 @@ def _side(foot: np.ndarray) -> np.ndarray:
 
 def _layout(x: np.ndarray | float, y: np.ndarray | float,
             yaw: np.ndarray | float = 0.0) -> np.ndarray:
-    x, y, yaw = np.broadcast_arrays(x, y, yaw)
-    return np.stack([x, y, np.zeros_like(x), yaw], axis=-1)
+    # Column writes broadcast the scalars: cheaper than broadcast_arrays + stack per reset.
+    n = max(np.size(x), np.size(y), np.size(yaw))
+    out = np.zeros((n, 4))
+    out[:, 0], out[:, 1], out[:, 3] = x, y, yaw
+    return out
 
 
 def _footsteps(rng: np.random.Generator, cfg: PlannerConfig, mode: str,
@@ -261,16 +264,17 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
     return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
 
 
-def _rotate(xy: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    cos, sin = np.cos(angle), np.sin(angle)
-    x, y = xy[..., 0], xy[..., 1]
-    return np.stack([cos * x - sin * y, sin * x + cos * y], axis=-1)
-
-
-def _pose(xy: np.ndarray, z: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    z = np.broadcast_to(z, xy.shape[:-1])
-    yaw = np.broadcast_to(yaw, xy.shape[:-1])
-    return np.concatenate([xy, z[..., None], yaw[..., None]], axis=-1)
+def _rigid(poses: np.ndarray, yaw: np.ndarray, shift_xyz: np.ndarray) -> np.ndarray:
+    """Poses [..., K, 4] rotated by yaw [..., 1] about z, then shifted by [..., 1, 3]."""
+    cos, sin = np.cos(yaw), np.sin(yaw)
+    x, y = poses[..., 0], poses[..., 1]
+    out = np.empty(np.broadcast_shapes(poses.shape, yaw.shape[:-1] + (1, 4)))
+    out[..., 0] = cos * x - sin * y
+    out[..., 1] = sin * x + cos * y
+    out[..., 2] = poses[..., 2]
+    out[..., :3] += shift_xyz
+    out[..., 3] = wrap_angle(poses[..., 3] + yaw)
+    return out
 
 
 def place_in_world(local: np.ndarray, spawn_xy: np.ndarray, spawn_yaw: np.ndarray) -> np.ndarray:
@@ -282,9 +286,10 @@ def place_in_world(local: np.ndarray, spawn_xy: np.ndarray, spawn_yaw: np.ndarra
     """
     local = np.asarray(local, dtype=float)
     yaw = np.asarray(spawn_yaw, dtype=float)[..., None]
-    origin = np.asarray(spawn_xy, dtype=float)[..., None, :]
-    xy = _rotate(local[..., :2], yaw) + origin
-    return _pose(xy, local[..., 2], wrap_angle(local[..., 3] + yaw))
+    origin = np.asarray(spawn_xy, dtype=float)
+    shift = np.zeros(origin.shape[:-1] + (1, 3))
+    shift[..., 0, :2] = origin
+    return _rigid(local, yaw, shift)
 
 
 def to_root_frame(targets_world: np.ndarray, root_pos: np.ndarray,
@@ -297,6 +302,8 @@ def to_root_frame(targets_world: np.ndarray, root_pos: np.ndarray,
     targets_world = np.asarray(targets_world, dtype=float)
     root_pos = np.asarray(root_pos, dtype=float)[..., None, :]
     yaw = np.asarray(root_yaw, dtype=float)[..., None]
-    xy = _rotate(targets_world[..., :2] - root_pos[..., :2], -yaw)
-    return _pose(xy, targets_world[..., 2] - root_pos[..., 2],
-                 wrap_angle(targets_world[..., 3] - yaw))
+    xyz = targets_world[..., :3] - root_pos
+    relative = np.empty(xyz.shape[:-1] + (4,))
+    relative[..., :3] = xyz
+    relative[..., 3] = targets_world[..., 3]
+    return _rigid(relative, -yaw, np.zeros(3))
