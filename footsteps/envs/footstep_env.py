@@ -234,8 +234,6 @@ class FootstepEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._checked_action(tensordict.get("action"))
-        # Episode starts are drawn at reset, not during the step: sampling beside the physics
-        # threads held the GIL they need between MuJoCo calls (19 % slower on 2 cores).
         self.physics.step(action)
         ep = self.episode
         ep.step_count += 1

@@ -264,15 +264,15 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
     return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
 
 
-def _rigid(poses: np.ndarray, yaw: np.ndarray, shift_xyz: np.ndarray) -> np.ndarray:
-    """Poses [..., K, 4] rotated by yaw [..., 1] about z, then shifted by [..., 1, 3]."""
+def _rigid(poses: np.ndarray, yaw: np.ndarray, shift_xy: np.ndarray | float = 0.0) -> np.ndarray:
+    """Poses [..., K, 4] rotated by yaw [..., 1] about z, x and y then shifted by [..., 1, 2]."""
     cos, sin = np.cos(yaw), np.sin(yaw)
     x, y = poses[..., 0], poses[..., 1]
     out = np.empty(np.broadcast_shapes(poses.shape, yaw.shape[:-1] + (1, 4)))
     out[..., 0] = cos * x - sin * y
     out[..., 1] = sin * x + cos * y
+    out[..., :2] += shift_xy
     out[..., 2] = poses[..., 2]
-    out[..., :3] += shift_xyz
     out[..., 3] = wrap_angle(poses[..., 3] + yaw)
     return out
 
@@ -286,10 +286,8 @@ def place_in_world(local: np.ndarray, spawn_xy: np.ndarray, spawn_yaw: np.ndarra
     """
     local = np.asarray(local, dtype=float)
     yaw = np.asarray(spawn_yaw, dtype=float)[..., None]
-    origin = np.asarray(spawn_xy, dtype=float)
-    shift = np.zeros(origin.shape[:-1] + (1, 3))
-    shift[..., 0, :2] = origin
-    return _rigid(local, yaw, shift)
+    origin = np.asarray(spawn_xy, dtype=float)[..., None, :]
+    return _rigid(local, yaw, origin)
 
 
 def to_root_frame(targets_world: np.ndarray, root_pos: np.ndarray,
@@ -302,8 +300,6 @@ def to_root_frame(targets_world: np.ndarray, root_pos: np.ndarray,
     targets_world = np.asarray(targets_world, dtype=float)
     root_pos = np.asarray(root_pos, dtype=float)[..., None, :]
     yaw = np.asarray(root_yaw, dtype=float)[..., None]
-    xyz = targets_world[..., :3] - root_pos
-    relative = np.empty(xyz.shape[:-1] + (4,))
-    relative[..., :3] = xyz
-    relative[..., 3] = targets_world[..., 3]
-    return _rigid(relative, -yaw, np.zeros(3))
+    offset = np.zeros(root_pos.shape[:-1] + (4,))
+    offset[..., :3] = root_pos
+    return _rigid(targets_world - offset, -yaw)
