@@ -1,8 +1,13 @@
-"""Structured-config schemas: every key Hydra may compose, with its type and default.
+"""Structured-config schemas: every key Hydra may compose, with its type.
 
 Registered in Hydra's ConfigStore as `config_schema`, the first entry of conf/config.yaml's
 defaults, so a misspelled key or a value of the wrong type fails at start with Hydra's message.
-The env-side dataclasses are the env's own settings (footsteps.envs.config), reused here.
+
+Every value is written once. A value that a group file sets (conf/algo/ppo.yaml, conf/arch/*,
+conf/collector/*, conf/logger/*) is MISSING here, so the yaml is its only copy. The env-side
+dataclasses (footsteps.envs.config) are also built without Hydra (FootstepEnv(EnvConfig(...))),
+so they keep defaults, which equal conf/env, conf/task and conf/reward (tests/test_configs.py
+checks both rules). Experiments (conf/experiment/) set only what they change.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
 class DecoderConfig:
     """The frozen MoCapAct low-level decoder; set by arch=locomotion|general, none for simple."""
 
-    name: Optional[str] = None  # released checkpoint: locomotion | general; None: no decoder
+    name: Optional[str] = MISSING  # released checkpoint: locomotion | general; null: no decoder
     checkpoint: Optional[str] = None  # a local .ckpt file; overrides `name`
     cache_dir: Optional[str] = None  # default: $FOOTSTEPS_CACHE or ~/.cache/footsteps/decoders
     auto_fetch: bool = True  # download MoCapAct's release on first use when missing
@@ -30,44 +35,46 @@ class DecoderConfig:
 @dataclass
 class ArchConfig:
     name: str = MISSING  # simple | locomotion | general (each also sets `decoder`)
-    init_std: float = 0.5  # initial action std of the policy
-    action_bound: float = 1.0  # the policy's action box, +-
+    init_std: float = MISSING  # initial action std of the policy
+    action_bound: float = MISSING  # the policy's action box, +-
 
 
 @dataclass
 class PPOConfig:
-    total_frames: int = 100_000_000
-    frames_per_batch: int = 57_600
-    epochs: int = 4
-    minibatch_size: int = 9_600
-    clip_epsilon: float = 0.2
-    target_kl: Optional[float] = 0.3  # stop the epochs once approx. KL > 1.5 * target (SB3)
-    max_grad_norm: float = 1.0
-    gae_lambda: float = 0.95
-    gamma: float = 0.99
-    entropy_coef: float = 0.0
-    critic_coef: float = 0.5
-    lr: float = 1e-4
-    normalize_observations: bool = True
-    normalize_rewards: bool = True
-    hidden_sizes: list[int] = field(default_factory=lambda: [1024, 1024, 1024])
-    activation: str = "tanh"  # tanh | relu | elu
+    """conf/algo/ppo.yaml holds the values (thesis Table 7.1)."""
+
+    total_frames: int = MISSING
+    frames_per_batch: int = MISSING
+    epochs: int = MISSING
+    minibatch_size: int = MISSING
+    clip_epsilon: float = MISSING
+    target_kl: Optional[float] = MISSING  # stop the epochs once approx. KL > 1.5 * target (SB3)
+    max_grad_norm: float = MISSING
+    gae_lambda: float = MISSING
+    gamma: float = MISSING
+    entropy_coef: float = MISSING
+    critic_coef: float = MISSING
+    lr: float = MISSING
+    normalize_observations: bool = MISSING
+    normalize_rewards: bool = MISSING
+    hidden_sizes: list[int] = MISSING
+    activation: str = MISSING  # tanh | relu | elu
 
 
 @dataclass
 class CollectorConfig:
     """How frames are collected. `backend` follows torchrl.collectors.Collector."""
 
-    name: str = "single"
-    backend: str = "direct"  # direct (in-process) | process | ray
-    num_workers: int = 1  # collector processes (process / ray), each with its own batched env
+    name: str = MISSING
+    backend: str = MISSING  # direct (in-process) | process | ray
+    num_workers: int = MISSING  # collector processes (process / ray), each with its own batched env
     sync: bool = True
     ray_address: Optional[str] = None  # ray: an existing cluster ("auto"), else a local one
 
 
 @dataclass
 class LoggerConfig:
-    backend: str = "wandb"  # wandb | csv | none
+    backend: str = MISSING  # wandb | csv | none
     project: str = "footsteps"
     group: Optional[str] = None
     entity: Optional[str] = None

@@ -321,3 +321,106 @@ def test_arch_bound_must_match_the_env(tmp_path, decoder_checkpoints):
                                "decoder.max_latent=2.0"])
     with pytest.raises(ValueError, match="arch.action_bound"):
         _run(cfg, tmp_path)
+
+
+# -- every value is written once ------------------------------------------------------------------
+
+
+def _leaves(node, prefix=()):
+    """(path, value) of every leaf of a plain container."""
+    if isinstance(node, dict):
+        for key, value in node.items():
+            yield from _leaves(value, (*prefix, key))
+    else:
+        yield prefix, node
+
+
+def _option_values(group: str, option: str, conf: Path = CONF) -> dict[tuple, object]:
+    """The leaves an option file sets, by their path in the composed config."""
+    path = conf / group / f"{option}.yaml"
+    package = () if "@package _global_" in path.read_text() else (group,)
+    raw = OmegaConf.to_container(OmegaConf.load(path)) or {}
+    raw.pop("defaults", None)
+    return {(*package, *key): value for key, value in _leaves(raw)}
+
+
+def _get(cfg, path):
+    for key in path:
+        cfg = cfg[key]
+    return OmegaConf.to_container(cfg) if OmegaConf.is_config(cfg) else cfg
+
+
+@pytest.mark.parametrize(
+    "group,option", [(g, o) for g in GROUPS for o in options(g)], ids=lambda v: str(v)
+)
+def test_every_option_value_arrives_under_the_default_experiment(group, option):
+    """An experiment that repeated a group's values would override every other option of it."""
+    cfg = compose_config([f"{group}={option}"])
+    values = _option_values(group, option)
+    assert values or group == "reward", f"conf/{group}/{option}.yaml sets nothing"
+    for path, value in values.items():
+        assert _get(cfg, path) == value, ".".join(path)
+
+
+def _changed(value):
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, (int, float)):
+        return value + 1
+    if isinstance(value, str):
+        return value + "_changed"
+    if isinstance(value, list):
+        return [_changed(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _changed(v) for k, v in value.items()}
+    return value  # None stays None
+
+
+@pytest.mark.parametrize("group", ["env", "task", "algo", "collector", "logger"])
+def test_a_new_group_option_is_not_overridden(group, tmp_path):
+    """A new option (env=big, algo=fast, ...) changing every value of its group keeps them all."""
+    import shutil
+
+    conf = tmp_path / "conf"
+    shutil.copytree(CONF, conf)
+    default = compose_config()
+    changed = {k: _changed(v) for k, v in OmegaConf.to_container(default[group]).items()}
+    (conf / group / "changed.yaml").write_text(OmegaConf.to_yaml(changed))
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        cfg = compose("config", overrides=[f"{group}=changed"])
+    for path, value in _leaves(changed):
+        assert _get(cfg[group], path) == value, f"{group}.{'.'.join(path)}"
+
+
+def test_env_side_dataclass_defaults_equal_the_group_files():
+    """FootstepEnv(EnvConfig()) without Hydra is the env `python -m footsteps.train` builds."""
+    from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
+
+    cfg = make_config()
+    assert cfg.env == EnvConfig()
+    assert cfg.task == TaskConfig()
+    assert cfg.reward == RewardConfig()
+    assert {k: t.weight for k, t in RewardConfig().terms.items()} == THESIS_REWARD_WEIGHTS
+
+
+@pytest.mark.parametrize("group", ["algo", "arch", "collector", "logger"])
+def test_group_values_have_no_second_copy_in_the_schema(group):
+    """What a group file sets is MISSING in the schema: the yaml is its only copy."""
+    schema = OmegaConf.structured(Config)
+    for option in options(group):
+        for path in _option_values(group, option):
+            parent = schema
+            for key in path[:-1]:
+                parent = parent[key]
+            assert OmegaConf.is_missing(parent, path[-1]), (
+                f"conf/{group}/{option}.yaml sets {'.'.join(path)}, which footsteps/config.py "
+                "also defaults: make it MISSING there"
+            )
+
+
+def test_the_height_goal_is_one_setting():
+    from footsteps.envs.config import RewardConfig
+
+    assert not hasattr(RewardConfig(), "height_goal")
+    cfg = make_config(["+reward.terms.height.params.goal=1.05"])
+    assert cfg.reward.terms["height"].params == {"goal": 1.05}

@@ -11,7 +11,6 @@ from footsteps.rewards import (
     THESIS_WEIGHTS,
     RewardTermSet,
     action,
-    compute_terms,
     grf,
     height,
     orient,
@@ -19,12 +18,21 @@ from footsteps.rewards import (
     step,
     torque,
     upper,
-    weighted_sum,
 )
+from footsteps.envs.transforms import WeightedRewardSum
 
 WEIGHT = 700.0  # body weight m*g in N; half of it, 350 N, is a fully loaded foot
 NUM_ACTIONS = 56
 TOL = 1e-5
+ROOT_HEIGHT = 1.1  # the height goal of these states (the env uses its stand pose's)
+# Params a term has no default for: the env supplies them (the height goal).
+REQUIRED = {"height": {"goal": ROOT_HEIGHT}}
+
+
+def bound_terms():
+    """Every term with the params the env would supply: name -> f(state)."""
+    return {name: (lambda s, f=f, kw=REQUIRED.get(name, {}): f(s, **kw))
+            for name, f in REWARD_TERMS.items()}
 
 
 def ideal_state(**overrides) -> TensorDict:
@@ -57,7 +65,15 @@ def ideal_state(**overrides) -> TensorDict:
 
 
 def thesis_cfg() -> dict:
-    return {name: {"weight": w} for name, w in THESIS_WEIGHTS.items()}
+    return {name: {"weight": w, "params": REQUIRED.get(name, {})} for name, w in THESIS_WEIGHTS.items()}
+
+
+def weighted(terms: dict[str, torch.Tensor], weights: dict[str, float]) -> torch.Tensor:
+    """The env's reward of these terms: the WeightedRewardSum transform on a step's output."""
+    n = next(iter(terms.values())).shape[0]
+    td = TensorDict({"reward_terms": TensorDict({k: v.reshape(n, 1) for k, v in terms.items()},
+                                                batch_size=[n])}, batch_size=[n])
+    return WeightedRewardSum(weights)._call(td)["reward"].reshape(n)
 
 
 def assert_value(reward: torch.Tensor, expected: float) -> None:
@@ -67,7 +83,7 @@ def assert_value(reward: torch.Tensor, expected: float) -> None:
 
 def test_every_term_scores_one_in_the_ideal_state():
     state = ideal_state()
-    for name, term in REWARD_TERMS.items():
+    for name, term in bound_terms().items():
         assert_value(term(state), 1.0)
 
 
@@ -190,18 +206,18 @@ def test_orient_q_and_minus_q_score_the_same():
 def test_height_outside_the_deadzone():
     # 1.15 above ground: error 0.05, minus the 0.02 deadzone -> 0.03
     state = ideal_state(root_pos=[[0.15, 0.0, 1.15]])
-    assert_value(height(state), math.exp(-40 * 0.03 ** 2))
+    assert_value(height(state, goal=ROOT_HEIGHT), math.exp(-40 * 0.03 ** 2))
 
 
 def test_height_inside_the_deadzone_is_free():
     state = ideal_state(root_pos=[[0.15, 0.0, 1.085]])
-    assert_value(height(state), 1.0)
+    assert_value(height(state, goal=ROOT_HEIGHT), 1.0)
 
 
 def test_height_is_measured_from_the_ground_contact():
     # standing on a 0.1 m stair box: root at 1.2 is 1.1 above the contact
     state = ideal_state(root_pos=[[0.15, 0.0, 1.2]], ground_z=[0.1])
-    assert_value(height(state), 1.0)
+    assert_value(height(state, goal=ROOT_HEIGHT), 1.0)
 
 
 def test_height_parameters():
@@ -248,13 +264,13 @@ def test_terms_are_batched_row_by_row():
     ]
     batch = torch.cat(rows)
     assert batch.batch_size == torch.Size([3])
-    for name, term in REWARD_TERMS.items():
+    for name, term in bound_terms().items():
         batched = term(batch)
         assert batched.shape == (3,), name
         per_row = torch.cat([term(row) for row in rows])
         torch.testing.assert_close(batched, per_row, rtol=0, atol=TOL, msg=name)
     # the rows really differ, so the comparison above checks more than broadcasting
-    assert len(set(weighted_sum(compute_terms(batch, thesis_cfg()), THESIS_WEIGHTS).tolist())) == 3
+    assert len(set(weighted(RewardTermSet(thesis_cfg())(batch), THESIS_WEIGHTS).tolist())) == 3
 
 
 def test_terms_are_finite_for_zero_distances_forces_and_speeds():
@@ -262,7 +278,7 @@ def test_terms_are_finite_for_zero_distances_forces_and_speeds():
                         foot_pos=[[[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]],
                         root_pos=[[0.0, 0.0, 0.0]], head_pos=[[0.0, 0.0, 0.0]],
                         target_1=[[0.0, 0.0, 0.0, 0.0]], target_2=[[0.0, 0.0, 0.0, 0.0]])
-    for name, term in REWARD_TERMS.items():
+    for name, term in bound_terms().items():
         assert torch.isfinite(term(zeros)).all(), name
 
 
@@ -274,22 +290,16 @@ def test_thesis_weights_cover_every_term_and_sum_to_one():
 
 
 def test_weighted_sum_of_the_thesis_reward_in_the_ideal_state_is_one():
-    terms = compute_terms(ideal_state(), thesis_cfg())
+    terms = RewardTermSet(thesis_cfg())(ideal_state())
     assert set(terms) == set(REWARD_TERMS)
-    assert_value(weighted_sum(terms, THESIS_WEIGHTS), 1.0)
+    assert_value(weighted(terms, THESIS_WEIGHTS), 1.0)
 
 
 def test_weighted_sum_arithmetic():
     terms = {"step": torch.tensor([1.0, 0.5]), "upper": torch.tensor([0.2, 0.0])}
-    weights = {"step": 0.45, "upper": -2.0, "torque": 3.0}  # weights of absent terms are unused
+    weights = {"step": 0.45, "upper": -2.0, "torque": 0.0}  # zero weights are skipped
     expected = [0.45 * 1.0 - 2.0 * 0.2, 0.45 * 0.5 - 2.0 * 0.0]
-    torch.testing.assert_close(weighted_sum(terms, weights), torch.tensor(expected),
-                               rtol=0, atol=TOL)
-
-
-def test_weighted_sum_needs_a_weight_for_every_term():
-    with pytest.raises(ValueError, match="upper"):
-        weighted_sum({"upper": torch.ones(1)}, {"step": 1.0})
+    torch.testing.assert_close(weighted(terms, weights), torch.tensor(expected), rtol=0, atol=TOL)
 
 
 def test_zero_weight_terms_are_not_computed():
@@ -299,14 +309,13 @@ def test_zero_weight_terms_are_not_computed():
     cfg = {"upper": {"weight": 0.5}, "torque": {"weight": 0.0, "params": {"scale": 1.0}}}
     term_set = RewardTermSet(cfg)
     assert term_set.names == ("upper",)
-    assert term_set.weights == {"upper": 0.5}
     assert set(term_set(state)) == {"upper"}
-    assert_value(term_set.total(state), 0.5 * 1.0)
+    assert_value(term_set(state)["upper"], 1.0)
 
 
 def test_params_from_the_config_reach_the_term():
     # height with goal 1.143 at root height 1.1: error 0.043 - 0.02 = 0.023
-    terms = compute_terms(ideal_state(), {"height": {"weight": 1.0, "params": {"goal": 1.143}}})
+    terms = RewardTermSet({"height": {"weight": 1.0, "params": {"goal": 1.143}}})(ideal_state())
     assert_value(terms["height"], math.exp(-40 * 0.023 ** 2))
 
 

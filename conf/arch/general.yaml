@@ -6,4 +6,3 @@ arch:
   action_bound: 3.0
 decoder:
   name: general
-  max_latent: 3.0

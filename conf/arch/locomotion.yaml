@@ -7,4 +7,3 @@ arch:
   action_bound: 3.0
 decoder:
   name: locomotion
-  max_latent: 3.0

@@ -5,4 +5,3 @@
 name: multiprocess
 backend: process
 num_workers: 2
-sync: true

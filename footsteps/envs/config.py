@@ -1,10 +1,15 @@
-"""Settings of the footstep env, as dataclasses (they double as Hydra's structured schemas)."""
+"""Settings of the footstep env, as dataclasses (they double as Hydra's structured schemas).
+
+The defaults are the thesis's and equal conf/env/default.yaml, conf/task/default.yaml and
+conf/reward/thesis.yaml (tests/test_configs.py checks it), so FootstepEnv(EnvConfig()) is the
+env that `python -m footsteps.train` builds.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any
 
 from footsteps.rewards import THESIS_WEIGHTS
 from footsteps.sim.model import WALKER_OBSERVABLES
@@ -35,7 +40,7 @@ class TerminationConfig:
 
 @dataclass
 class EnvConfig:
-    num_envs: int = 16
+    num_envs: int = 64
     physics_timestep: float = 0.005
     control_timestep: float = 0.03  # MoCapAct's decoders were trained at 0.03 s
     num_threads: int = 0  # physics threads; 0: one per core
@@ -79,9 +84,10 @@ def _thesis_terms() -> dict[str, RewardTermConfig]:
 
 @dataclass
 class RewardConfig:
+    """Term name -> weight and params. The height term's `goal`, when not given, is the stand
+    pose's root height above its soles (FootstepEnv fills it in)."""
+
     terms: dict[str, RewardTermConfig] = field(default_factory=_thesis_terms)
-    # None: the height term's goal is the stand pose's root height above the ground.
-    height_goal: Optional[float] = None
 
     def as_mapping(self) -> dict[str, dict]:
         return {

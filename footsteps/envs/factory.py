@@ -23,9 +23,10 @@ def make_env(
     The decoder is an action transform: the policy's action is its latent, and the decoder
     reads the raw observation entries, which the assembly keeps in the tensordict.
     """
+    env, reward = env or EnvConfig(), reward or RewardConfig()
     base = FootstepEnv(env, task, reward, seed=seed, device=device)
-    weights = {name: term.weight for name, term in base.reward_cfg.terms.items()}
+    weights = {name: term.weight for name, term in reward.terms.items()}
     # The decoder goes first: it keeps its own copy of the proprioception it decodes from.
     transforms = [] if decoder is None else [decoder]
-    transforms += [WeightedRewardSum(weights), ObservationAssembly(base.cfg.observation_keys)]
+    transforms += [WeightedRewardSum(weights), ObservationAssembly(env.observation_keys)]
     return TransformedEnv(base, Compose(*transforms))

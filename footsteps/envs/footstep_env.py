@@ -159,10 +159,9 @@ class FootstepEnv(EnvBase):
 
     def _reward_mapping(self) -> dict:
         mapping = self.reward_cfg.as_mapping()
-        goal = self.reward_cfg.height_goal
         height = mapping.get("height")
         if height is not None and "goal" not in height["params"]:
-            height["params"]["goal"] = self.stand.root_height if goal is None else goal
+            height["params"]["goal"] = self.stand.root_height
         return mapping
 
     def _spawn_rngs(self, seed: int | None) -> list[np.random.Generator]:

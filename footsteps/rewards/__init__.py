@@ -1,8 +1,7 @@
 """Reward terms of thesis Table 5.2 and their configured evaluation."""
 
-from footsteps.rewards.compute import RewardTermSet, compute_terms, weighted_sum
+from footsteps.rewards.compute import RewardTermSet
 from footsteps.rewards.terms import (
-    DEFAULT_ROOT_HEIGHT,
     REWARD_TERMS,
     THESIS_WEIGHTS,
     action,
@@ -16,12 +15,10 @@ from footsteps.rewards.terms import (
 )
 
 __all__ = [
-    "DEFAULT_ROOT_HEIGHT",
     "REWARD_TERMS",
     "THESIS_WEIGHTS",
     "RewardTermSet",
     "action",
-    "compute_terms",
     "grf",
     "height",
     "orient",
@@ -29,5 +26,4 @@ __all__ = [
     "step",
     "torque",
     "upper",
-    "weighted_sum",
 ]

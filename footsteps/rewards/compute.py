@@ -6,7 +6,8 @@ A reward config maps term names to ``{"weight": w, "params": {...}}``, for examp
 
 ``RewardTermSet`` validates such a config once (term names against ``REWARD_TERMS``, params
 against each function's signature) and binds the params, so evaluating it every control step
-is a plain sequence of tensor ops.
+is a plain sequence of tensor ops. It returns the unweighted terms; the weighting is done in
+one place, the WeightedRewardSum transform (footsteps.envs.transforms).
 """
 
 import functools
@@ -61,8 +62,6 @@ class RewardTermSet:
                   if float(entry["weight"]) != 0.0}
         if not active:
             raise ValueError("reward config has no term with a non-zero weight")
-        self.weights: dict[str, float] = {name: float(entry["weight"])
-                                          for name, entry in active.items()}
         self._terms = {name: functools.partial(REWARD_TERMS[name], **(entry.get("params") or {}))
                        for name, entry in active.items()}
 
@@ -73,22 +72,3 @@ class RewardTermSet:
     def __call__(self, state: TensorDict) -> dict[str, torch.Tensor]:
         """Unweighted value [N] of every active term."""
         return {name: term(state) for name, term in self._terms.items()}
-
-    def total(self, state: TensorDict) -> torch.Tensor:
-        """Weighted sum [N] of the active terms."""
-        return weighted_sum(self(state), self.weights)
-
-
-def compute_terms(state: TensorDict, terms_cfg: Mapping[str, Mapping]) -> dict[str, torch.Tensor]:
-    """One-off evaluation of a reward config; per-step callers should keep a RewardTermSet."""
-    return RewardTermSet(terms_cfg)(state)
-
-
-def weighted_sum(terms: Mapping[str, torch.Tensor], weights: Mapping[str, float]) -> torch.Tensor:
-    """sum_i w_i * r_i over the given terms; weights of terms not given are ignored."""
-    if not terms:
-        raise ValueError("weighted_sum needs at least one term")
-    missing = sorted(set(terms) - set(weights))
-    if missing:
-        raise ValueError(f"no weight for reward terms {missing}")
-    return sum(weights[name] * value for name, value in terms.items())

@@ -26,11 +26,6 @@ from typing import Callable
 import torch
 from tensordict import TensorDict
 
-# Standing root height of the CMU humanoid V2020 above its soles is 1.143 m with straight legs
-# (dm_control's _UPRIGHT_POS_V2020); walking keeps the knees slightly bent, hence a bit less.
-DEFAULT_ROOT_HEIGHT = 1.1
-
-
 def _phase_score(magnitude: torch.Tensor, limit: float | torch.Tensor,
                  indicator: torch.Tensor) -> torch.Tensor:
     """Mean over both feet of tan(pi/4 * I * n), with n = magnitude mapped onto [-1, 1].
@@ -101,9 +96,12 @@ def orient(state: TensorDict, *, scale: float = 10.0) -> torch.Tensor:
     return torch.exp(-scale * (1.0 - alignment.square()))
 
 
-def height(state: TensorDict, *, goal: float = DEFAULT_ROOT_HEIGHT, scale: float = 40.0,
+def height(state: TensorDict, *, goal: float, scale: float = 40.0,
            deadzone: float = 0.02) -> torch.Tensor:
     """Root height above the lowest foot contact staying near ``goal`` (m).
+
+    The env sets ``goal`` to the stand pose's root height unless the config gives one
+    (reward.terms.height.params.goal), so the walker's own model sets the target height.
 
     Measuring from the contact point rather than from z = 0 keeps the goal valid on stairs.
     Errors within ``deadzone`` are free, so the natural bob of the gait is not penalized; the
@@ -143,7 +141,8 @@ REWARD_TERMS: dict[str, Callable[..., torch.Tensor]] = {
     "torque": torque,
 }
 
-# Thesis Eq. 5.1 / Table 5.2; the weights sum to 1.
+# Thesis Eq. 5.1 / Table 5.2; the weights sum to 1. The one copy: RewardConfig's default
+# (reward=thesis) is built from it.
 THESIS_WEIGHTS: dict[str, float] = {
     "grf": 0.15,
     "spd": 0.15,
