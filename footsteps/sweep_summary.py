@@ -24,6 +24,14 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from footsteps.run_folder import (
+    CHECKPOINT_FILE,
+    METRICS_FILE,
+    STATUS_FILE,
+    metrics_file,
+    run_dir_of_checkpoint,
+)
+
 log = logging.getLogger(__name__)
 
 DEFAULT_METRICS = (
@@ -35,16 +43,15 @@ DEFAULT_METRICS = (
     "train/stair_height",
     "time/fps",
 )
-STATUS_FILE = "status.json"  # footsteps.training.jobs.STATUS_FILE (not imported: no torch here)
 
 
 def find_jobs(sweep_dir: Path) -> list[Path]:
     """Job folders under `sweep_dir`: those with a status file, metrics or a checkpoint."""
     sweep_dir = Path(sweep_dir)
     found = set()
-    for marker in (STATUS_FILE, "metrics.csv", "checkpoints/checkpoint.pt"):
+    for marker in (STATUS_FILE, METRICS_FILE, CHECKPOINT_FILE):
         for path in sweep_dir.rglob(marker):
-            job = path.parent.parent if marker.startswith("checkpoints/") else path.parent
+            job = run_dir_of_checkpoint(path) if marker == CHECKPOINT_FILE else path.parent
             if ".submitit" not in job.parts and "wandb" not in job.parts:
                 found.add(job)
     return sorted(found)
@@ -82,7 +89,7 @@ def job_row(job: Path, sweep_dir: Path, metrics: Iterable[str] | None) -> dict[s
         status = json.loads((job / STATUS_FILE).read_text())
     except (OSError, ValueError):
         status = {}
-    values = last_metrics(job / "metrics.csv")
+    values = last_metrics(metrics_file(job))
     frames = status.get("frames", values.get("step"))
     row: dict[str, Any] = {
         "job": str(job.relative_to(sweep_dir)) if job != sweep_dir else ".",

@@ -129,7 +129,7 @@ def _ray_available() -> bool:
     ],
 )
 def test_training_loop_with_workers(collector, tmp_path, monkeypatch):
-    from footsteps.train import StopRequest
+    from footsteps.training.stop import StopRequest
     from footsteps.training.checkpoint import checkpoint_path, load_checkpoint
     from footsteps.training.loop import Trainer
 

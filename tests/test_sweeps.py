@@ -359,7 +359,7 @@ class _FakeSubmititHandler:
 
 
 def test_stop_request_hands_the_preemption_signal_to_submitit(monkeypatch):
-    from footsteps.train import StopRequest
+    from footsteps.training.stop import StopRequest
     from footsteps.training.jobs import hand_on_signal
 
     fake = _FakeSubmititHandler()

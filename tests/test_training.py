@@ -215,7 +215,7 @@ def test_kl_early_stop(kl_run):
 
 def test_diverged_policy_fails_clearly(tmp_path):
     """A NaN in the policy's weights stops training with the env's message, not a crash."""
-    from footsteps.train import StopRequest
+    from footsteps.training.stop import StopRequest
     from footsteps.training.loop import Trainer
 
     cfg = make_config(["arch=simple", "experiment=smoke", "logger=none", "env.num_envs=2",

@@ -17,17 +17,19 @@ from pathlib import Path
 
 import numpy as np
 
+from footsteps import run_folder
 from footsteps.evaluation import plots, report
 from footsteps.evaluation.files import write_csv, write_json
 from footsteps.evaluation.joints import LEGS, QUANTITIES, TABLE_JOINTS, table_rows
 from footsteps.evaluation.learning_curves import read_curves
+from footsteps.evaluation.report import ARCH_LABELS
 from footsteps.evaluation.runs import RunError, find_sweep_runs, locate_run
 from footsteps.evaluation.schema import EVAL_MODES
+from footsteps.run_folder import EVAL_METRICS_FILE
 
 log = logging.getLogger("footsteps.compare")
 
 ARCH_ORDER = ("general", "locomotion", "simple")  # the thesis's Table 8.1 order
-ARCH_LABELS = {"simple": "None", "locomotion": "Locomotion", "general": "General"}
 ARCH_COLORS = {"simple": "tab:red", "locomotion": "tab:blue", "general": "tab:green"}
 SUCCESS_METRICS = ("plan_fraction", "fall_rate", "footsteps_reached", "episode_length",
                    "touchdown_distance", "reward")
@@ -35,7 +37,7 @@ SUCCESS_METRICS = ("plan_fraction", "fall_rate", "footsteps_reached", "episode_l
 
 def _metrics_for(path: str | Path, cfg) -> dict:
     files = locate_run(path)
-    metrics_file = files.run_dir / "eval" / "metrics.json"
+    metrics_file = run_folder.eval_dir(files.run_dir) / EVAL_METRICS_FILE
     if metrics_file.is_file() and not cfg.reevaluate:
         metrics = json.loads(metrics_file.read_text())
         if "modes" in metrics and "table_8_1" in metrics:
@@ -131,7 +133,7 @@ def compare_runs(cfg) -> dict:
                                   **{k: _mean_or_none([r[k] for r in rows]) for k in SUCCESS_METRICS}})
 
     # Figures.
-    curves = {e["label"]: read_curves(Path(e["run"]) / "metrics.csv") for e in entries}
+    curves = {e["label"]: read_curves(run_folder.metrics_file(e["run"])) for e in entries}
     colors = {e["label"]: ARCH_COLORS.get(e["arch"]) for e in entries}
     paths_png = {
         "learning_curves": plots.plot_learning_curves(
@@ -184,7 +186,7 @@ def _per_run_figures(entries: list[dict], out: Path) -> str:
     """Each run's own foot speed, force and phase figures, from its <run>/eval/plots."""
     parts = []
     for e in entries:
-        eval_dir = Path(e["run"]) / "eval"
+        eval_dir = run_folder.eval_dir(e["run"])
         figs = [(eval_dir / e["metrics"].get("plots", {}).get(k, ""), caption)
                 for k, caption in (("fig8_3a_foot_speeds", "foot speeds"),
                                    ("fig8_3b_foot_forces", "foot contact forces"),

@@ -11,6 +11,7 @@ import logging
 import time
 from pathlib import Path
 
+from footsteps import run_folder
 from footsteps.evaluation import plots, report
 from footsteps.evaluation.files import write_csv, write_json
 from footsteps.evaluation.gait import PHASE_NAMES, phase_fractions, phase_sequence, segment_phases
@@ -18,7 +19,9 @@ from footsteps.evaluation.joints import joint_extremes, table_rows
 from footsteps.evaluation.learning_curves import read_curves
 from footsteps.evaluation.metrics import METRICS, episode_metrics, mode_metrics
 from footsteps.evaluation.modes import check_modes
+from footsteps.evaluation.report import ARCH_LABELS
 from footsteps.evaluation.runs import LoadedRun, load_run
+from footsteps.run_folder import EVAL_METRICS_FILE
 
 log = logging.getLogger("footsteps.evaluate")
 
@@ -30,11 +33,10 @@ PLOT_FILES = {
     "mode_success": "mode_success.png",
     "footstep_paths": "footstep_paths.png",
 }
-ARCH_LABELS = {"simple": "None", "locomotion": "Locomotion", "general": "General"}  # Table 8.1
 
 
 def default_out_dir(run: LoadedRun) -> Path:
-    return run.run_dir / "eval"
+    return run_folder.eval_dir(run.run_dir)
 
 
 def _analysis_trace(traces):
@@ -163,7 +165,7 @@ def evaluate_run(cfg) -> dict:
     }
     _write_report(out, run, result, paths, videos, mode_rows, segments)
 
-    write_json(out / "metrics.json", result)
+    write_json(out / EVAL_METRICS_FILE, result)
     use_wandb = run.used_wandb if cfg.wandb is None else bool(cfg.wandb)
     if use_wandb:
         from footsteps.evaluation.wandb_logging import log_evaluation
@@ -175,7 +177,7 @@ def evaluate_run(cfg) -> dict:
             log.error("wandb logging failed (%s: %s); the local outputs are complete",
                       type(err).__name__, err)
             result["wandb"] = {"error": f"{type(err).__name__}: {err}"}
-        write_json(out / "metrics.json", result)
+        write_json(out / EVAL_METRICS_FILE, result)
     result["out_dir"] = str(out)
     log.info("wrote %s (%.1f s)", out / "report.html", time.perf_counter() - start)
     return result

@@ -15,6 +15,9 @@ from pathlib import Path
 
 from footsteps.evaluation.joints import LEGS, QUANTITIES, TABLE_JOINTS
 
+# Table 8.1's row labels: the decoder each arch uses (arch=simple has none).
+ARCH_LABELS = {"simple": "None", "locomotion": "Locomotion", "general": "General"}
+
 CSS = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1150px; color: #222; }
 h1 { font-size: 1.6em; } h2 { font-size: 1.25em; margin-top: 1.8em; border-bottom: 1px solid #ccc; }

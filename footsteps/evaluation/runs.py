@@ -13,10 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-CONFIG_NAME = "config.yaml"
-CHECKPOINT_REL = Path("checkpoints") / "checkpoint.pt"
-METRICS_NAME = "metrics.csv"
-WANDB_ID_NAME = "wandb_run_id"
+from footsteps import run_folder
+from footsteps.run_folder import CHECKPOINT_FILE, CONFIG_FILE
+
 _NOT_RUN_FOLDERS = (".hydra", "wandb")
 
 
@@ -32,11 +31,11 @@ class RunFiles:
 
     @property
     def metrics_csv(self) -> Path:
-        return self.run_dir / METRICS_NAME
+        return run_folder.metrics_file(self.run_dir)
 
     @property
     def wandb_id_file(self) -> Path:
-        return self.run_dir / WANDB_ID_NAME
+        return run_folder.wandb_id_file(self.run_dir)
 
 
 def locate_run(path: str | Path) -> RunFiles:
@@ -47,10 +46,10 @@ def locate_run(path: str | Path) -> RunFiles:
     if not p.exists():
         raise RunError(f"{p}: no such file or folder (run= must be a training run folder or a checkpoint file)")
     if p.is_file():
-        run_dir = p.parent.parent if p.parent.name == "checkpoints" else p.parent
-        config = run_dir / CONFIG_NAME
+        run_dir = run_folder.run_dir_of_checkpoint(p)
+        config = run_folder.config_file(run_dir)
         return RunFiles(run_dir, p, config if config.is_file() else None)
-    missing = [name for name in (CONFIG_NAME, str(CHECKPOINT_REL)) if not (p / name).is_file()]
+    missing = [name for name in (CONFIG_FILE, CHECKPOINT_FILE) if not (p / name).is_file()]
     if missing:
         found = sorted(child.name for child in p.iterdir())[:10]
         raise RunError(
@@ -58,7 +57,7 @@ def locate_run(path: str | Path) -> RunFiles:
             f"(found: {', '.join(found) or 'nothing'}). A run folder is what "
             "`python -m footsteps.train run_dir=...` writes; a checkpoint file may be passed instead."
         )
-    return RunFiles(p, p / CHECKPOINT_REL, p / CONFIG_NAME)
+    return RunFiles(p, run_folder.checkpoint_file(p), run_folder.config_file(p))
 
 
 def config_from_dict(config: dict, source: str | Path):
@@ -159,7 +158,7 @@ def find_sweep_runs(sweep: str | Path) -> list[Path]:
     if not root.is_dir():
         raise RunError(f"{root}: no such folder (sweep= must be a Hydra multirun folder)")
     runs: list[Path] = []
-    for config in sorted(root.rglob(CONFIG_NAME), key=lambda c: (len(c.parts), c)):
+    for config in sorted(root.rglob(CONFIG_FILE), key=lambda c: (len(c.parts), c)):
         folder = config.parent
         rel = folder.relative_to(root).parts
         if folder == root or any(part in _NOT_RUN_FOLDERS for part in rel):
@@ -169,7 +168,7 @@ def find_sweep_runs(sweep: str | Path) -> list[Path]:
         runs.append(folder)
     runs.sort()
     if not runs:
-        raise RunError(f"{root} holds no run folders (no subfolder has a {CONFIG_NAME})")
+        raise RunError(f"{root} holds no run folders (no subfolder has a {CONFIG_FILE})")
     return runs
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from footsteps import run_folder
+
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 SMOKE_OVERRIDES = (
     "experiment=smoke",
@@ -51,7 +53,7 @@ def smoke_run(run_dir: str | Path, arch: str = "simple", extra: list[str] | tupl
     from footsteps.train import run_training
 
     run_dir = Path(run_dir)
-    if (run_dir / "checkpoints" / "checkpoint.pt").is_file():
+    if run_folder.checkpoint_file(run_dir).is_file():
         return run_dir
     overrides = [*SMOKE_OVERRIDES, f"arch={arch}", f"run_dir={run_dir}", *extra]
     if arch != "simple":

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from torchrl.collectors import Collector
 from torchrl.envs import RewardSum, TransformedEnv
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
@@ -67,10 +66,3 @@ def make_loss(cfg: Config, actor, critic):
         normalize_advantage=True,
     )
     return loss, advantage, ReturnNormalizer(algo.gamma, enabled=algo.normalize_rewards)
-
-
-def make_collector(cfg: Config, env: TransformedEnv, actor, total_frames: int) -> Collector:
-    """The collector of `collector=` (single | multiprocess | ray): footsteps.training.collectors."""
-    from footsteps.training.collectors import make_collector as _make_collector
-
-    return _make_collector(cfg, env, actor, total_frames)

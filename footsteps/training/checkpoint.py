@@ -10,12 +10,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from footsteps.run_folder import checkpoint_file
+
 FORMAT_VERSION = 1
-CHECKPOINT_NAME = "checkpoint.pt"
 
 
 def checkpoint_path(run_dir: str | Path) -> Path:
-    return Path(run_dir) / "checkpoints" / CHECKPOINT_NAME
+    return checkpoint_file(run_dir)
 
 
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:

@@ -39,6 +39,7 @@ import torch
 from torchrl.collectors import Collector
 
 from footsteps.config import Config
+from footsteps.training.builders import make_env
 
 log = logging.getLogger(__name__)
 
@@ -69,8 +70,6 @@ class EnvFactory:
     num_threads: int = 0  # MuJoCo threads of this worker's env; 0: env.num_threads
 
     def __call__(self):
-        from footsteps.training.builders import make_env
-
         env_cfg = self.cfg.env
         if self.num_threads:
             env_cfg = dataclasses.replace(env_cfg, num_threads=self.num_threads)

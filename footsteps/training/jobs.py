@@ -38,9 +38,10 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from footsteps.run_folder import status_file
+
 log = logging.getLogger("footsteps.train")
 
-STATUS_FILE = "status.json"
 STATES = ("running", "done", "stopped", "failed")
 # After a SIGTERM under submitit: how long a saved job waits for the kill or the requeue signal.
 SIGTERM_WAIT_ENV = "FOOTSTEPS_SIGTERM_WAIT_S"
@@ -50,7 +51,7 @@ SIGTERM_WAIT_ENV = "FOOTSTEPS_SIGTERM_WAIT_S"
 
 
 def status_path(run_dir: str | Path) -> Path:
-    return Path(run_dir) / STATUS_FILE
+    return status_file(run_dir)
 
 
 def read_status(run_dir: str | Path) -> dict | None:
@@ -190,7 +191,7 @@ def train_job(cfg, run_dir: Path, job: dict | None = None, multirun: bool = Fals
 
     Importable (tests, scripts): without Hydra, call it with multirun=False.
     """
-    from footsteps.train import StopRequest
+    from footsteps.training.stop import StopRequest
     from footsteps.training.loop import Trainer
 
     status = read_status(run_dir)

@@ -12,7 +12,8 @@ from tensordict import TensorDictBase
 from tqdm import tqdm
 
 from footsteps.config import Config
-from footsteps.training.builders import make_collector, make_env, make_loss, make_models
+from footsteps.run_folder import config_file
+from footsteps.training.builders import make_env, make_loss, make_models
 from footsteps.training.checkpoint import (
     checkpoint_path,
     load_checkpoint,
@@ -20,6 +21,7 @@ from footsteps.training.checkpoint import (
     save_checkpoint,
     set_rng_state,
 )
+from footsteps.training.collectors import make_collector
 from footsteps.training.metrics_logger import MetricsLogger
 
 log = logging.getLogger("footsteps.train")
@@ -64,7 +66,7 @@ class Trainer:
             self.env.close()
             raise
         # Written after a successful resume check, so a refused resume leaves the run as it was.
-        (self.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(self.config_dict))
+        config_file(self.run_dir).write_text(OmegaConf.to_yaml(self.config_dict))
         self.logger = MetricsLogger(cfg.logger, self.run_dir, self.config_dict, self.run_dir.name)
 
     # -- checkpoints ------------------------------------------------------------------------

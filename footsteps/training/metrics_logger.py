@@ -13,6 +13,8 @@ import uuid
 from pathlib import Path
 from typing import Any, Mapping
 
+from footsteps.run_folder import metrics_file, wandb_id_file
+
 BACKENDS = ("wandb", "csv", "none")
 
 
@@ -50,13 +52,13 @@ class MetricsLogger:
         if cfg.backend not in BACKENDS:
             raise ValueError(f"logger.backend must be one of {BACKENDS}, got {cfg.backend!r}")
         self.run_dir = Path(run_dir)
-        self.csv = CsvWriter(self.run_dir / "metrics.csv") if cfg.backend != "none" else None
+        self.csv = CsvWriter(metrics_file(self.run_dir)) if cfg.backend != "none" else None
         self.wandb = self._init_wandb(cfg, config, name) if cfg.backend == "wandb" else None
 
     def _init_wandb(self, cfg, config: dict, name: str):
         import wandb
 
-        id_file = self.run_dir / "wandb_run_id"
+        id_file = wandb_id_file(self.run_dir)
         run_id = id_file.read_text().strip() if id_file.exists() else uuid.uuid4().hex[:8]
         id_file.write_text(run_id)
         mode = cfg.mode or os.environ.get("WANDB_MODE") or "offline"
