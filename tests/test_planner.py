@@ -1,17 +1,15 @@
 import numpy as np
 import pytest
 
+from footsteps.geometry import place_in_world, to_root_frame, wrap_angle
 from footsteps.task.planner import (
     LEFT,
     MODES,
     RIGHT,
     PlannerConfig,
     max_boxes,
-    place_in_world,
     sample_mode,
     sample_plan,
-    to_root_frame,
-    wrap_angle,
 )
 
 CFG = PlannerConfig()

@@ -11,8 +11,6 @@ policy input and summing the reward are transforms (footsteps.envs.transforms).
 from __future__ import annotations
 
 import logging
-import math
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -22,86 +20,19 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
+from footsteps.geometry import quat_conj, quat_mul, quat_yaw, to_root_frame, yaw_quat
 from footsteps.rewards import RewardTermSet
-from footsteps.sim.batch import InitialState, PhysicsBatch
-from footsteps.sim.model import HIDDEN_Z, HumanoidModel, build_humanoid_model
+from footsteps.sim.batch import PhysicsBatch
+from footsteps.sim.model import HumanoidModel, build_humanoid_model
 from footsteps.sim.observations import body_linear_velocity, walker_observations
 from footsteps.sim.stand_pose import load_stand_pose
+from footsteps.task.episode_start import EpisodeStarts
+from footsteps.task.episode_state import EpisodeState
 from footsteps.task.phase import PhaseClock
-from footsteps.task.planner import (
-    LEFT,
-    PLAN_MODES,
-    RIGHT,
-    max_boxes,
-    place_in_world,
-    sample_plan,
-    to_root_frame,
-)
+from footsteps.task.planner import max_boxes
 from footsteps.task.targets import advance_targets, current_targets, seconds_to_steps
 
 log = logging.getLogger(__name__)
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
-def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
-    yaw = np.asarray(yaw, dtype=float)
-    zero = np.zeros_like(yaw)
-    return np.stack([np.cos(yaw / 2), zero, zero, np.sin(yaw / 2)], axis=-1)
-
-
-def _quat_yaw(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
-@dataclass
-class EpisodeState:
-    """Per-env task state, [N] arrays unless noted."""
-
-    footsteps: np.ndarray  # [N, S, 4] world plan
-    index: np.ndarray  # current target T1
-    dwell: np.ndarray
-    phase: np.ndarray
-    standing: np.ndarray
-    mode: np.ndarray  # index into PLAN_MODES
-    step_count: np.ndarray
-    reached: np.ndarray  # footsteps reached this episode
-    ground_z: np.ndarray  # last known lowest foot-ground contact
-    prev_action: np.ndarray  # [N, 56]
-    prev_torque: np.ndarray  # [N, 6]
-
-    @classmethod
-    def empty(cls, n: int, num_steps: int, nu: int) -> "EpisodeState":
-        i = lambda: np.zeros(n, dtype=np.int64)  # noqa: E731
-        return cls(
-            footsteps=np.zeros((n, num_steps, 4)), index=i(), dwell=i(), phase=i(),
-            standing=np.zeros(n, dtype=bool), mode=i(), step_count=i(), reached=i(),
-            ground_z=np.zeros(n), prev_action=np.zeros((n, nu)), prev_torque=np.zeros((n, 6)),
-        )
-
-
-@dataclass
-class EpisodeStart:
-    """One sampled episode start: the physics state and the task's plan in the world."""
-
-    state: InitialState
-    footsteps: np.ndarray  # [S, 4]
-    phase: int
-    mode: str
-    start_height: float
 
 
 class FootstepEnv(EnvBase):
@@ -134,8 +65,9 @@ class FootstepEnv(EnvBase):
         self.stand = load_stand_pose(self.hm, self.cfg.stand_pose)
         self.rewards = RewardTermSet(self._reward_mapping())  # validates before threads start
         self.clock = PhaseClock(self.task.phase, self.cfg.control_timestep)
+        self.starts = EpisodeStarts(self.hm, self.stand, self.task, self.cfg.randomization, self.clock)
         self.dwell_steps = seconds_to_steps(self.task.targets.dwell_time, self.cfg.control_timestep)
-        self._upright_inv = self.stand.root_quat * np.array([1.0, -1.0, -1.0, -1.0])
+        self._upright_inv = quat_conj(self.stand.root_quat)
         self.physics = PhysicsBatch(self.hm, n, self.cfg.num_threads or None)
         self._sole_offset = self._stand_sole_offset()
         self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators)
@@ -153,7 +85,7 @@ class FootstepEnv(EnvBase):
     def _stand_sole_offset(self) -> float:
         """Height of the foot body origins above the sole when standing (foot -> sole point)."""
         data = self.physics.datas[0]
-        data.qpos[:] = self._pose_qpos(self.stand.joints, np.zeros(2), 0.0, ground=0.0)
+        data.qpos[:] = self.starts.pose_qpos(self.stand.joints, np.zeros(2), 0.0, ground=0.0)
         mujoco.mj_kinematics(self.hm.model, data)
         return float(data.xpos[self.hm.foot_bodies, 2].mean())
 
@@ -220,9 +152,9 @@ class FootstepEnv(EnvBase):
             ids = np.arange(self.cfg.num_envs)
         else:
             ids = np.flatnonzero(mask.reshape(self.cfg.num_envs).cpu().numpy())
-        starts = [self._sample_start(int(i)) for i in ids]
+        starts = [self.starts.sample(self._rngs[i], self.curriculum_frames) for i in ids]
         for i, start in zip(ids, starts):
-            self._begin_episode(int(i), start)
+            self.episode.begin(int(i), start)
         states = [start.state for start in starts]
         self.physics.reset_envs(ids, states)
         if len(ids):
@@ -301,81 +233,6 @@ class FootstepEnv(EnvBase):
             action = np.clip(action, -1.0, 1.0)
         return action
 
-    def _pose_qpos(self, joints, root_xy, root_yaw, ground) -> np.ndarray:
-        hm = self.hm
-        adr = hm.root_qpos_adr
-        qpos = hm.model.qpos0.copy()
-        qpos[adr : adr + 2] = root_xy[:2]
-        qpos[adr + 2] = ground + self.stand.root_height
-        # yaw quaternion (cos, 0, 0, sin of yaw/2) times the stand orientation, written out.
-        c, s = math.cos(root_yaw / 2), math.sin(root_yaw / 2)
-        w, x, y, z = self.stand.root_quat
-        qpos[adr + 3 : adr + 7] = (c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w)
-        qpos[hm.joint_qpos_adr] = joints
-        return qpos
-
-    def _initial_activation(self, joints: np.ndarray) -> np.ndarray:
-        """Position targets that hold the pose: the actuators' normalized joint angles."""
-        low, high = self.hm.joint_range.T
-        act = np.zeros(self.hm.model.na)
-        act[self.hm.act_adr] = np.clip((2 * joints - (high + low)) / (high - low), -1.0, 1.0)
-        return act
-
-    def _sample_stair_height(self, rng) -> float:
-        return float(self.task.curriculum.sample_stair_height(rng, self.curriculum_frames))
-
-    def _sample_start(self, i: int) -> EpisodeStart:
-        """Draw env i's next episode from its own random stream."""
-        rng, rand = self._rngs[i], self.cfg.randomization
-        phase = self.clock.initial_phase(rng, 1, tuple(rand.initial_phase))[0]
-        # Phase 0 starts the right swing, so the left foot holds footstep 0.
-        first_foot = LEFT if phase < self.clock.period // 2 else RIGHT
-        plan = sample_plan(
-            rng, self.task.planner, stair_height=self._sample_stair_height(rng),
-            first_foot=first_foot,
-        )
-        spawn_xy = rng.uniform(-rand.spawn_xy, rand.spawn_xy, size=2)
-        spawn_yaw = rng.uniform(-rand.spawn_yaw, rand.spawn_yaw)
-        joints = self.stand.joints * (
-            1 + rng.uniform(-rand.joint_fraction, rand.joint_fraction, self.stand.joints.shape)
-        )
-        low, high = self.hm.joint_range.T
-        joints = np.clip(joints, low, high)
-
-        mocap_pos, mocap_quat = self._box_poses(plan, spawn_xy, spawn_yaw)
-        state = InitialState(
-            qpos=self._pose_qpos(joints, spawn_xy, spawn_yaw, plan.start_height),
-            act=self._initial_activation(joints),
-            mocap_pos=mocap_pos,
-            mocap_quat=mocap_quat,
-        )
-        footsteps = place_in_world(plan.footsteps, spawn_xy, spawn_yaw)
-        return EpisodeStart(state, footsteps, int(phase), plan.mode, plan.start_height)
-
-    def _begin_episode(self, i: int, start: EpisodeStart) -> None:
-        ep = self.episode
-        ep.footsteps[i] = start.footsteps
-        ep.index[i] = ep.dwell[i] = ep.step_count[i] = ep.reached[i] = 0
-        ep.phase[i] = start.phase
-        ep.standing[i] = start.mode == "standing"
-        ep.mode[i] = PLAN_MODES.index(start.mode)
-        ep.ground_z[i] = start.start_height
-
-    def _box_poses(self, plan, spawn_xy, spawn_yaw) -> tuple[np.ndarray, np.ndarray]:
-        """Mocap poses of every mocap body for this plan: boxes placed, the rest hidden."""
-        hm = self.hm
-        pos = np.zeros((hm.model.nmocap, 3))
-        pos[:, 2] = HIDDEN_Z
-        quat = np.tile([1.0, 0.0, 0.0, 0.0], (hm.model.nmocap, 1))
-        if len(plan.boxes):
-            boxes = place_in_world(plan.boxes, spawn_xy, spawn_yaw)
-            # Box 0 of the model is the start platform, used only by descending plans.
-            slots = hm.box_mocap[: len(boxes)] if plan.start_height > 0 else hm.box_mocap[1 : len(boxes) + 1]
-            half_height = hm.box_half_size[0, 2]
-            pos[slots] = np.column_stack([boxes[:, :2], boxes[:, 2] - half_height])
-            quat[slots] = _yaw_quat(boxes[:, 3])
-        return pos, quat
-
     def _move_markers(self, ids: np.ndarray) -> None:
         if len(ids) == 0:
             return
@@ -384,7 +241,7 @@ class FootstepEnv(EnvBase):
         for i, a, b in zip(ids, t1, t2):
             data = self.physics.datas[i]
             data.mocap_pos[hm.marker_mocap] = [a[:3], b[:3]]
-            data.mocap_quat[hm.marker_mocap] = _yaw_quat(np.array([a[3], b[3]]))
+            data.mocap_quat[hm.marker_mocap] = yaw_quat(np.array([a[3], b[3]]))
 
     def _sole_points(self) -> np.ndarray:
         feet = self.physics.arrays.xpos[:, self.hm.foot_bodies].copy()
@@ -394,7 +251,7 @@ class FootstepEnv(EnvBase):
     def _heading_quat(self) -> np.ndarray:
         """Root orientation relative to the upright pose: pure yaw when standing upright."""
         adr = self.hm.root_qpos_adr
-        return _quat_mul(self.physics.arrays.qpos[:, adr + 3 : adr + 7], self._upright_inv)
+        return quat_mul(self.physics.arrays.qpos[:, adr + 3 : adr + 7], self._upright_inv)
 
     def _reward_state(self, action: np.ndarray, feet: np.ndarray) -> TensorDict:
         hm, ep, arrays = self.hm, self.episode, self.physics.arrays
@@ -428,7 +285,7 @@ class FootstepEnv(EnvBase):
         ep, arrays = self.episode, self.physics.arrays
         t1, t2 = current_targets(ep.footsteps, ep.index)
         root_pos = arrays.xpos[:, self.hm.root_body]
-        yaw = _quat_yaw(self._heading_quat())
+        yaw = quat_yaw(self._heading_quat())
         local = to_root_frame(np.stack([t1, t2], axis=1), root_pos, yaw)
         return {"clock": self.clock.clock(ep.phase), "footsteps": local.reshape(len(local), 8)}
 

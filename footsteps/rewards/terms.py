@@ -26,6 +26,8 @@ from typing import Callable
 import torch
 from tensordict import TensorDict
 
+from footsteps.geometry import yaw_quat
+
 def _phase_score(magnitude: torch.Tensor, limit: float | torch.Tensor,
                  indicator: torch.Tensor) -> torch.Tensor:
     """Mean over both feet of tan(pi/4 * I * n), with n = magnitude mapped onto [-1, 1].
@@ -78,20 +80,13 @@ def step(state: TensorDict, *, hit_weight: float = 0.8, hit_scale: float = 0.25,
     return hit_weight * hit + (1.0 - hit_weight) * progress
 
 
-def _yaw_quat(yaw: torch.Tensor) -> torch.Tensor:
-    """Unit quaternions (w, x, y, z) of rotations by ``yaw`` about the world z axis."""
-    half = 0.5 * yaw
-    zero = torch.zeros_like(yaw)
-    return torch.stack((torch.cos(half), zero, zero, torch.sin(half)), dim=-1)
-
-
 def orient(state: TensorDict, *, scale: float = 10.0) -> torch.Tensor:
     """Root orientation matching the upright, yaw-only pose of target T1.
 
     1 - <q_ref, q>^2 is 0 for equal rotations and 1 for rotations 180 degrees apart; squaring
     the dot product makes q and -q (the same rotation) score the same.
     """
-    reference = _yaw_quat(state["target_1"][:, 3])
+    reference = yaw_quat(state["target_1"][:, 3])
     alignment = (reference * state["root_quat"]).sum(dim=-1)
     return torch.exp(-scale * (1.0 - alignment.square()))
 

@@ -10,18 +10,14 @@ from footsteps.task.planner import (
     FootstepPlan,
     PlannerConfig,
     max_boxes,
-    place_in_world,
     sample_mode,
     sample_plan,
-    to_root_frame,
-    wrap_angle,
 )
 from footsteps.task.targets import TargetConfig, advance_targets, current_targets, seconds_to_steps
 
 __all__ = [
     "LEFT", "RIGHT", "MODES", "PLAN_MODES",
     "FootstepPlan", "PlannerConfig", "max_boxes", "sample_mode", "sample_plan",
-    "place_in_world", "to_root_frame", "wrap_angle",
     "TargetConfig", "advance_targets", "current_targets", "seconds_to_steps",
     "PhaseClock", "PhaseConfig", "period_steps",
     "StairsCurriculum",

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from footsteps.geometry import wrap_angle
+
 LEFT, RIGHT = 0, 1
 MODES = ("standing", "forward", "backward", "lateral", "curved")
 # Concrete modes a plan can have; sample_plan also accepts these by name.
@@ -257,49 +259,3 @@ def _stairs_plan(cfg: PlannerConfig, footsteps: np.ndarray, foot: np.ndarray,
                       np.zeros(n_boxes)], axis=-1)
     box_size = np.stack([depth[above_floor], np.full(n_boxes, cfg.stair_width)], axis=-1)
     return FootstepPlan("stairs", footsteps, foot, boxes, box_size, start_height)
-
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Wrap angles to [-pi, pi)."""
-    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
-
-
-def _rigid(poses: np.ndarray, yaw: np.ndarray, shift_xy: np.ndarray | float = 0.0) -> np.ndarray:
-    """Poses [..., K, 4] rotated by yaw [..., 1] about z, x and y then shifted by [..., 1, 2]."""
-    cos, sin = np.cos(yaw), np.sin(yaw)
-    x, y = poses[..., 0], poses[..., 1]
-    out = np.empty(np.broadcast_shapes(poses.shape, yaw.shape[:-1] + (1, 4)))
-    out[..., 0] = cos * x - sin * y
-    out[..., 1] = sin * x + cos * y
-    out[..., :2] += shift_xy
-    out[..., 2] = poses[..., 2]
-    out[..., 3] = wrap_angle(poses[..., 3] + yaw)
-    return out
-
-
-def place_in_world(local: np.ndarray, spawn_xy: np.ndarray, spawn_yaw: np.ndarray) -> np.ndarray:
-    """Poses [..., K, 4] from the spawn frame to the world: rotate and shift x, y, add yaw.
-
-    Batched: local [K,4] with spawn_xy [2], spawn_yaw scalar, or [N,K,4] with [N,2], [N].
-    z is unchanged: plan heights are already measured from the floor. Works for footsteps and
-    for boxes.
-    """
-    local = np.asarray(local, dtype=float)
-    yaw = np.asarray(spawn_yaw, dtype=float)[..., None]
-    origin = np.asarray(spawn_xy, dtype=float)[..., None, :]
-    return _rigid(local, yaw, origin)
-
-
-def to_root_frame(targets_world: np.ndarray, root_pos: np.ndarray,
-                  root_yaw: np.ndarray) -> np.ndarray:
-    """Targets [N,K,4] seen from the root's heading frame: the policy's T1, T2 observation.
-
-    x, y are rotated by -root_yaw about the root, z is relative to the root height and yaw is
-    relative to the root heading, wrapped to [-pi, pi). root_pos [N,3], root_yaw [N].
-    """
-    targets_world = np.asarray(targets_world, dtype=float)
-    root_pos = np.asarray(root_pos, dtype=float)[..., None, :]
-    yaw = np.asarray(root_yaw, dtype=float)[..., None]
-    offset = np.zeros(root_pos.shape[:-1] + (4,))
-    offset[..., :3] = root_pos
-    return _rigid(targets_world - offset, -yaw)
