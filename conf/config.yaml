@@ -32,6 +32,9 @@ hydra:
   # hydra/launcher=: the plugins' basic, joblib, submitit_local, submitit_slurm (and ray once
   # installed), and the project's slurm (conf/hydra/launcher/); launchers/README.md has commands.
   callbacks:
+    # Before a multirun: refuse it when two jobs would share one job folder.
+    sweep_folders:
+      _target_: footsteps.training.sweep_folders.SweepFolderCheck
     # After a multirun: <sweep dir>/summary.csv and summary.md, one row per job.
     sweep_summary:
       _target_: footsteps.sweep_summary.SweepSummaryCallback

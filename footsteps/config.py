@@ -100,6 +100,9 @@ class Config:
     run_dir: Optional[str] = None  # None: Hydra's output dir
     resume: bool = True  # continue from run_dir's checkpoint when there is one
     checkpoint_every: int = 10  # updates between checkpoints (and one at the end)
+    # A run folder's lock held from another host is taken over after this long without an
+    # update (on this host, as soon as the holder's pid is gone).
+    lock_lease_s: float = 3600.0
     extra: dict[str, Any] = field(default_factory=dict)  # free-form notes, logged with the run
 
 

@@ -7,6 +7,8 @@ summary and job handling read them). No imports beyond the standard library, so 
     <run>/checkpoints/checkpoint.pt   the latest checkpoint (written atomically)
     <run>/status.json                 job state: running | done | stopped | failed
     <run>/wandb_run_id                the wandb run id, kept across resumes
+    <run>/wandb_last_step             the last step sent to wandb (a resume only sends later ones)
+    <run>/.footsteps.lock             held by the one live job of the folder (pid, host, start)
     <run>/eval/                       evaluation outputs (metrics.json, metrics.csv, plots, ...)
 """
 
@@ -20,6 +22,8 @@ CHECKPOINT_DIR = "checkpoints"
 CHECKPOINT_FILE = f"{CHECKPOINT_DIR}/checkpoint.pt"
 STATUS_FILE = "status.json"
 WANDB_ID_FILE = "wandb_run_id"
+WANDB_LAST_STEP_FILE = "wandb_last_step"
+LOCK_FILE = ".footsteps.lock"
 EVAL_DIR = "eval"
 EVAL_METRICS_FILE = "metrics.json"  # in EVAL_DIR; EVAL_DIR also holds a metrics.csv per mode
 
@@ -42,6 +46,14 @@ def status_file(run_dir: str | Path) -> Path:
 
 def wandb_id_file(run_dir: str | Path) -> Path:
     return Path(run_dir) / WANDB_ID_FILE
+
+
+def wandb_last_step_file(run_dir: str | Path) -> Path:
+    return Path(run_dir) / WANDB_LAST_STEP_FILE
+
+
+def lock_file(run_dir: str | Path) -> Path:
+    return Path(run_dir) / LOCK_FILE
 
 
 def eval_dir(run_dir: str | Path) -> Path:

@@ -189,7 +189,7 @@ def test_resume_with_another_arch_is_refused(interrupted, tmp_path):
     ckpt, _ = write_mocapact_checkpoint(tmp_path / "decoder.ckpt", embed_size=4)
     cfg = make_config([*overrides(run_dir), "env.num_envs=2", "algo.frames_per_batch=128",
                        "arch=locomotion", f"decoder.checkpoint={ckpt}"])
-    with pytest.raises(RuntimeError, match="arch=simple, not arch=locomotion"):
+    with pytest.raises(RuntimeError, match="arch.name: 'simple' -> 'locomotion'"):
         Trainer(cfg, run_dir)
 
 

@@ -54,6 +54,8 @@ import numpy as np
 import torch
 
 from .layout import mlp_module_index
+from footsteps.safe_files import UnsafeFileError, check_regular_file, python3_name, refuse_torchscript
+
 from .restricted_pickle import (
     UnknownPickledClassError,
     restricted_pickle_module,
@@ -175,8 +177,11 @@ def load_decoder_checkpoint(path: str | Path) -> DecoderCheckpoint:
 def _read_checkpoint_file(path: Path) -> Mapping:
     if not path.exists():
         raise DecoderCheckpointNotFoundError(f"decoder checkpoint {path} does not exist")
-    if path.is_dir():
-        raise DecoderCheckpointError(f"decoder checkpoint {path} is a directory, not a .ckpt file")
+    try:
+        check_regular_file(path, "decoder checkpoint")  # a directory, a FIFO, a socket
+        refuse_torchscript(path, "decoder checkpoint")  # torch.load would hand it to torch.jit.load
+    except UnsafeFileError as err:
+        raise DecoderCheckpointError(str(err)) from None
     with path.open("rb") as f:
         magic = f.read(2)
     if magic == b"\x1f\x8b":
@@ -190,9 +195,9 @@ def _read_checkpoint_file(path: Path) -> Mapping:
         )
     except UnknownPickledClassError as err:
         raise DecoderCheckpointError(
-            f"{path}: refusing to unpickle {err.module}.{err.name}: it is not among the classes a "
-            "MoCapAct checkpoint references, so the file may not be a MoCapAct checkpoint"
-        ) from err
+            f"{path}: refusing to unpickle {python3_name(err.module, err.name)}: it is not among the "
+            "classes a MoCapAct checkpoint references, so the file may not be a MoCapAct checkpoint"
+        ) from None
     except Exception as err:  # torch/zip/pickle all raise their own types here
         raise DecoderCheckpointError(
             f"{path} is not a readable PyTorch checkpoint (torch.save zip or pickle): "

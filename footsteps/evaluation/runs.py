@@ -126,8 +126,8 @@ def load_run(path: str | Path, decoder_checkpoint: str | None = None) -> LoadedR
 
     try:
         state = load_checkpoint(files.checkpoint)
-    except (FileNotFoundError, RuntimeError) as err:
-        raise RunError(str(err)) from err
+    except (FileNotFoundError, RuntimeError, ValueError) as err:  # ValueError: UnsafeFileError
+        raise RunError(str(err)) from None
     for key in ("policy", "config"):
         if key not in state:
             raise RunError(f"{files.checkpoint} has no '{key}' entry: not a footsteps training checkpoint")

@@ -62,7 +62,15 @@ def log_evaluation(run, out_dir: Path, metrics: dict, plots: dict[str, Path],
             if value is not None
         }
         payload.update(scalars)
-        wrun.log(payload)
+        # At the run's frame count, the x axis of its training curves (eval/* also plot against
+        # eval/frames, for a resumed online run whose last step is already past it).
+        frames = int(metrics.get("frames") or 0)
+        wrun.define_metric("eval/*", step_metric="eval/frames")
+        payload["eval/frames"] = frames
+        if wrun.step <= frames:
+            wrun.log(payload, step=frames)
+        else:
+            wrun.log(payload)
         wrun.summary.update({**scalars, "eval/frames": metrics.get("frames")})
         info = {"id": wrun.id, "dir": str(Path(wrun.dir).parent), "mode": wrun.settings.mode}
     finally:

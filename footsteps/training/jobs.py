@@ -39,6 +39,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from footsteps.run_folder import status_file
+from footsteps.training.run_lock import RunFolderBusyError, RunLock
 
 log = logging.getLogger("footsteps.train")
 
@@ -173,6 +174,11 @@ def run_job(dcfg: DictConfig) -> float:
             )
         cfg = OmegaConf.to_object(dcfg)
         metrics = train_job(cfg, run_dir, job, multirun=multirun)
+    except RunFolderBusyError:
+        if not multirun:
+            raise
+        log.exception("job %s refused (the sweep goes on)", run_dir)  # its status is the holder's
+        return float("nan")
     except Exception as err:
         if (read_status(run_dir) or {}).get("state") != "failed":  # failed before training
             write_status(
@@ -191,6 +197,13 @@ def train_job(cfg, run_dir: Path, job: dict | None = None, multirun: bool = Fals
 
     Importable (tests, scripts): without Hydra, call it with multirun=False.
     """
+
+    # Held from before the status is read until the job ends: one live job per run folder.
+    with RunLock(run_dir, cfg.lock_lease_s) as lock:
+        return _train_locked(cfg, Path(run_dir), lock, job, multirun)
+
+
+def _train_locked(cfg, run_dir: Path, lock: RunLock, job: dict | None, multirun: bool) -> dict:
     from footsteps.training.stop import StopRequest
     from footsteps.training.loop import Trainer
 
@@ -207,7 +220,7 @@ def train_job(cfg, run_dir: Path, job: dict | None = None, multirun: bool = Fals
     )
     trainer = stop = None
     try:
-        trainer = Trainer(cfg, run_dir)
+        trainer = Trainer(cfg, run_dir, lock=lock)
         if attempt > 1 or trainer.frames:
             common["resumed_from"] = trainer.frames
         with StopRequest() as stop:
@@ -229,6 +242,7 @@ def train_job(cfg, run_dir: Path, job: dict | None = None, multirun: bool = Fals
         return metrics
     name = signal.Signals(stop.signal).name
     write_status(run_dir, "stopped", frames=trainer.frames, updates=trainer.updates, signal=name, metrics=metrics, **common)
+    lock.release()  # everything is saved; the requeued job (maybe on another node) may take over
     hand_on_signal(stop)
     if multirun:
         log.warning("%s: stopped by %s; ending the sweep (re-launch it to resume)", run_dir, name)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import logging
 import time
 from pathlib import Path
@@ -12,47 +13,48 @@ from tensordict import TensorDictBase
 from tqdm import tqdm
 
 from footsteps.config import Config
+from footsteps.config_checks import check_config
 from footsteps.run_folder import config_file
 from footsteps.training.builders import make_env, make_loss, make_models
 from footsteps.training.checkpoint import (
     checkpoint_path,
     load_checkpoint,
+    remove_stale_temporaries,
     rng_state,
     save_checkpoint,
     set_rng_state,
 )
 from footsteps.training.collectors import make_collector
 from footsteps.training.metrics_logger import MetricsLogger
+from footsteps.training.resume_check import check_resume_config
+from footsteps.training.run_lock import RunLock
 
 log = logging.getLogger("footsteps.train")
 
 
-def _validate(cfg: Config) -> None:
-    algo = cfg.algo
-    if algo.frames_per_batch % cfg.env.num_envs:
-        raise ValueError(
-            f"algo.frames_per_batch ({algo.frames_per_batch}) must be a multiple of env.num_envs "
-            f"({cfg.env.num_envs}) so every env contributes whole time steps"
-        )
-    if algo.minibatch_size > algo.frames_per_batch or algo.frames_per_batch % algo.minibatch_size:
-        raise ValueError(
-            f"algo.minibatch_size ({algo.minibatch_size}) must divide algo.frames_per_batch "
-            f"({algo.frames_per_batch})"
-        )
-    if algo.total_frames < algo.frames_per_batch:
-        raise ValueError("algo.total_frames must be at least algo.frames_per_batch")
-
-
 class Trainer:
-    def __init__(self, cfg: Config, run_dir: Path):
-        _validate(cfg)
+    def __init__(self, cfg: Config, run_dir: Path, lock: RunLock | None = None):
+        check_config(cfg)
         self.cfg = cfg
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
+        # The folder is this job's from here on; a caller (train_job) may hold the lock already.
+        self._own_lock = lock is None
+        self.lock = lock if lock is not None else RunLock(self.run_dir, cfg.lock_lease_s).acquire()
+        try:
+            self._build()
+        except BaseException:
+            self._release_lock()
+            raise
+
+    def _build(self) -> None:
+        cfg = self.cfg
+        remove_stale_temporaries(checkpoint_path(self.run_dir).parent)
         if cfg.torch_threads > 0:
             torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
         self.config_dict = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
+        resume_state = self._read_resume_state()  # before the env: a refused resume fails fast
         self.collector = None
         self.env = make_env(cfg, seed=cfg.seed)
         try:
@@ -61,27 +63,29 @@ class Trainer:
             self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.algo.lr)
             self.frames = 0
             self.updates = 0
-            self._resume()
+            if resume_state is not None:
+                self._resume(resume_state)
         except BaseException:
             self.env.close()
             raise
         # Written after a successful resume check, so a refused resume leaves the run as it was.
         config_file(self.run_dir).write_text(OmegaConf.to_yaml(self.config_dict))
-        self.logger = MetricsLogger(cfg.logger, self.run_dir, self.config_dict, self.run_dir.name)
+        # History past the checkpoint (a killed run) is cut, so a resumed curve never loops back.
+        self.logger = MetricsLogger(cfg.logger, self.run_dir, self.config_dict, self.run_dir.name,
+                                    resume_step=self.frames, fresh=not cfg.resume)
 
     # -- checkpoints ------------------------------------------------------------------------
 
-    def _resume(self) -> None:
+    def _read_resume_state(self) -> dict | None:
         path = checkpoint_path(self.run_dir)
         if not (self.cfg.resume and path.exists()):
-            return
+            return None
         state = load_checkpoint(path)
-        saved_arch = state["config"]["arch"]["name"]
-        if saved_arch != self.cfg.arch.name:
-            raise RuntimeError(
-                f"{path} was trained with arch={saved_arch}, not arch={self.cfg.arch.name}; "
-                "use another run_dir or resume=false"
-            )
+        check_resume_config(state["config"], self.config_dict, str(path))
+        return state
+
+    def _resume(self, state: dict) -> None:
+        path = checkpoint_path(self.run_dir)
         self.actor.load_state_dict(state["policy"])
         self.critic.load_state_dict(state["critic"])
         self.optimizer.load_state_dict(state["optimizer"])
@@ -129,15 +133,17 @@ class Trainer:
         collect_start = start
         for data in self.collector:
             collect_time = time.perf_counter() - collect_start
-            frames_before = self.frames
             update_start = time.perf_counter()
             losses = self.update(data, stop)
             update_time = time.perf_counter() - update_start
-            if stop:
-                self.frames = frames_before  # this batch was not fully trained on: redo it
+            if losses is None:
+                # Stopped mid-update: update() put weights, optimizer and normalizers back as
+                # they were before this batch, so the checkpoint below describes one point and
+                # the batch is collected again on resume.
                 break
             self.frames += data.numel()
             self.updates += 1
+            self.lock.refresh()
             self.base_env.curriculum_frames = self.frames
             self.collector.update_policy_weights_()
             metrics = {
@@ -153,6 +159,8 @@ class Trainer:
             self.logger.log(metrics, step=self.frames)
             bar.update(data.numel())
             bar.set_postfix(fps=f"{metrics['time/fps']:.0f}", reward=f"{metrics.get('train/reward', 0):.3f}")
+            if stop:
+                break  # the update is complete and counted: the final save below keeps it
             if self.updates % cfg.checkpoint_every == 0:
                 self.save()
             collect_start = time.perf_counter()
@@ -161,9 +169,12 @@ class Trainer:
         log.info("saved %s at %d frames", checkpoint_path(self.run_dir), self.frames)
         return metrics
 
-    def update(self, data: TensorDictBase, stop) -> dict:
-        """GAE and clipped-PPO epochs over minibatches, stopped early on KL."""
+    def update(self, data: TensorDictBase, stop) -> dict | None:
+        """GAE and clipped-PPO epochs over minibatches, stopped early on KL.
+
+        Returns the loss metrics, or None when `stop` cut it short (nothing changed then)."""
         algo = self.cfg.algo
+        before = self._training_state()  # restored if a stop request cuts the update short
         with torch.no_grad():
             data.set(("next", "reward_raw"), data.get(("next", "reward")))
             data.set(
@@ -177,7 +188,8 @@ class Trainer:
         for _ in range(algo.epochs):
             for idx in torch.randperm(flat.numel()).split(algo.minibatch_size):
                 if stop:
-                    return {}
+                    self._restore_training_state(before)
+                    return None
                 batch = flat[idx]
                 if algo.target_kl is not None:
                     # As SB3: skip the step on a minibatch the policy has already moved too far on.
@@ -211,6 +223,23 @@ class Trainer:
         result["loss/action_std"] = float(self.actor.module[0].module.log_std.detach().exp().mean())
         return result
 
+    def _training_state(self) -> dict:
+        """A copy of everything an update changes: weights (and observation statistics inside
+        them), optimizer moments and step counts, the return normalizer and its running returns."""
+        returns = self.return_norm.returns
+        return copy.deepcopy({
+            "policy": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "optimizer": self.optimizer.state_dict(), "return_norm": self.return_norm.state_dict(),
+            "returns": None if returns is None else returns.clone(),
+        })
+
+    def _restore_training_state(self, state: dict) -> None:
+        self.actor.load_state_dict(state["policy"])
+        self.critic.load_state_dict(state["critic"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.return_norm.load_state_dict(state["return_norm"])
+        self.return_norm.returns = state["returns"]
+
     @torch.no_grad()
     def approx_kl(self, batch: TensorDictBase) -> float:
         """KL(old || new) estimated as mean((r - 1) - log r), r = pi_new / pi_old (never < 0)."""
@@ -219,11 +248,18 @@ class Trainer:
         return float((torch.expm1(log_ratio) - log_ratio).mean())
 
     def close(self) -> None:
-        if self.collector is not None:
-            self.collector.shutdown()
-        self.logger.finish()
-        if not self.env.is_closed:
-            self.env.close()
+        try:
+            if self.collector is not None:
+                self.collector.shutdown()
+            self.logger.finish()
+            if not self.env.is_closed:
+                self.env.close()
+        finally:
+            self._release_lock()
+
+    def _release_lock(self) -> None:
+        if self._own_lock:
+            self.lock.release()
 
 
 def episode_metrics(data: TensorDictBase) -> dict:

@@ -1,0 +1,49 @@
+"""Read an offline wandb run file (run-<id>.wandb): the history steps it logged.
+
+The file is wandb's 7-byte header (":W&B", magic, version) then a LevelDB-style log of
+protobuf `Record`s in 32 KiB blocks (chunk header: crc32, length, type FULL/FIRST/MIDDLE/LAST).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+BLOCK = 32768
+HEADER = 7
+
+
+def records(path: str | Path):
+    from wandb.proto import wandb_internal_pb2 as pb
+
+    data = Path(path).read_bytes()
+    assert data[:4] == b":W&B", f"{path} is not a wandb run file"
+    pos, buf = HEADER, b""
+    while pos + HEADER <= len(data):
+        left = BLOCK - pos % BLOCK
+        if left < HEADER:  # block padding
+            pos += left
+            continue
+        length = int.from_bytes(data[pos + 4:pos + 6], "little")
+        kind = data[pos + 6]
+        buf += data[pos + HEADER:pos + HEADER + length]
+        pos += HEADER + length
+        if kind in (1, 4):  # FULL, LAST
+            record = pb.Record()
+            record.ParseFromString(buf)
+            yield record
+            buf = b""
+
+
+def history(path: str | Path) -> list[tuple[int, set[str]]]:
+    """(step, logged keys) of every history row, in file order."""
+    rows = []
+    for r in records(path):
+        if r.WhichOneof("record_type") == "history":
+            keys = {item.key or "/".join(item.nested_key) for item in r.history.item}
+            rows.append((int(r.history.step.num), keys))
+    return rows
+
+
+def offline_runs(folder: str | Path) -> list[Path]:
+    """The run-<id>.wandb files under `folder`, oldest first."""
+    return sorted(Path(folder).rglob("offline-run-*/run-*.wandb"), key=lambda p: p.parent.name)
