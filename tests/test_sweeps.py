@@ -123,8 +123,8 @@ def test_crashed_job_does_not_stop_the_sweep(basic_sweep):
     assert first["status"][128]["state"] == "done", first["output"][-3000:]
     failed = first["status"][100]
     assert failed["state"] == "failed"
-    assert "minibatch_size (100) must divide" in failed["error"]
-    assert "Traceback" in failed["traceback"] and "_validate" in failed["traceback"]
+    assert "algo.minibatch_size=100 must divide" in failed["error"]
+    assert "Traceback" in failed["traceback"] and "check_config" in failed["traceback"]
     # The job after the failed one ran.
     assert first["steps"][64], first["output"][-3000:]
 
