@@ -19,12 +19,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from footsteps.run_folder import checkpoint_file
+from footsteps.run_folder import CHECKPOINT_FILE, checkpoint_file
 from footsteps.safe_files import UnsafeFileError, check_regular_file, refuse_torchscript, refused_global
 
 # 2: RNG states as plain values (format 1 pickled numpy arrays and needed weights_only=False).
 FORMAT_VERSION = 2
-CHECKPOINT_NAME = "checkpoint.pt"  # footsteps.run_folder.CHECKPOINT_FILE's name
+CHECKPOINT_NAME = Path(CHECKPOINT_FILE).name
 _TMP_PREFIX = f".{CHECKPOINT_NAME}.tmp-"
 
 
