@@ -179,11 +179,11 @@ def test_video_and_wandb(runs, tmp_path):
 
 
 def test_no_gl_backend_gives_a_clear_message(monkeypatch):
-    from footsteps.evaluation.video import FollowCamRecorder, VideoUnavailable
+    from footsteps.envs.render import FollowCamera, RenderOptions, RenderUnavailable
 
     monkeypatch.setenv("MUJOCO_GL", "disable")
-    with pytest.raises(VideoUnavailable, match="video skipped.*MUJOCO_GL"):
-        FollowCamRecorder(None, 0, EvaluateConfig(run="x").render, 0.03)
+    with pytest.raises(RenderUnavailable, match="MUJOCO_GL=disable"):
+        FollowCamera(None, RenderOptions())
 
 
 def test_bad_input_errors(runs, tmp_path):

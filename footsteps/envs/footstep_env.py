@@ -20,6 +20,8 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
+from footsteps.envs.render import FollowCamera, RenderOptions
+from footsteps.envs.task_state import JOINTS_TORQUE, task_state_spec
 from footsteps.geometry import quat_conj, quat_mul, quat_yaw, to_root_frame, yaw_quat
 from footsteps.rewards import RewardTermSet
 from footsteps.sim.batch import PhysicsBatch
@@ -53,6 +55,7 @@ class FootstepEnv(EnvBase):
         self.reward_cfg = reward or RewardConfig()
         n = self.cfg.num_envs
         super().__init__(batch_size=torch.Size([n]), device=device)
+        self._camera: FollowCamera | None = None  # made by the first render()
         planner = self.task.planner
         stair_top = planner.num_steps * self.task.curriculum.max_height + 0.3
         self.hm: HumanoidModel = build_humanoid_model(
@@ -70,6 +73,7 @@ class FootstepEnv(EnvBase):
         self._upright_inv = quat_conj(self.stand.root_quat)
         self.physics = PhysicsBatch(self.hm, n, self.cfg.num_threads or None)
         self._sole_offset = self._stand_sole_offset()
+        self._gear = self.hm.model.actuator_gear[:, 0].copy()  # joint torque = gear * actuator force
         self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators)
         # Collected frames, which set the stairs height of new plans; the trainer keeps it current.
         self.curriculum_frames = 0
@@ -110,6 +114,8 @@ class FootstepEnv(EnvBase):
         obs["footsteps"] = Unbounded((n, 8), dtype=torch.float32, device=self.device)
         obs["step_count"] = Unbounded((n, 1), dtype=torch.int64, device=self.device)
         obs["footsteps_reached"] = Unbounded((n, 1), dtype=torch.int64, device=self.device)
+        obs[JOINTS_TORQUE] = Unbounded((n, self.hm.num_actuators), dtype=torch.float32, device=self.device)
+        obs["task"] = task_state_spec(n, self.task.planner.num_steps, self.clock.period, self.device)
         self.observation_spec = Composite(obs, shape=(n,), device=self.device)
         self.action_spec = Bounded(
             -1.0, 1.0, (n, self.hm.num_actuators), dtype=torch.float32, device=self.device
@@ -161,7 +167,8 @@ class FootstepEnv(EnvBase):
             self.episode.prev_action[ids] = np.stack([s.act for s in states])  # = the ctrl set
             self.episode.prev_torque[ids] = self.physics.arrays.sensordata[ids][:, self.hm.torque_adr]
         self._move_markers(ids)
-        return self._output(terms=None, terminated=None, truncated=None)
+        obs, task = self._observe()
+        return self._output(obs, task, terms=None, terminated=None, truncated=None)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._checked_action(tensordict.get("action"))
@@ -187,7 +194,8 @@ class FootstepEnv(EnvBase):
         ep.index = new_index
         self._move_markers(moved)
 
-        terms = self.rewards(self._reward_state(action, feet))
+        obs, task = self._observe()
+        terms = self.rewards(self._reward_state(task, action))
         ep.prev_action = action
         ep.prev_torque = arrays.sensordata[:, self.hm.torque_adr].copy()
 
@@ -205,7 +213,7 @@ class FootstepEnv(EnvBase):
                 "%d simulation(s) diverged (MuJoCo warning or non-finite state); ending their "
                 "episodes as terminated (%d so far)", int(diverged.sum()), self.diverged_count,
             )
-        return self._output(terms, terminated, truncated)
+        return self._output(obs, task, terms, terminated, truncated)
 
     # -- helpers ----------------------------------------------------------------------------
 
@@ -253,51 +261,75 @@ class FootstepEnv(EnvBase):
         adr = self.hm.root_qpos_adr
         return quat_mul(self.physics.arrays.qpos[:, adr + 3 : adr + 7], self._upright_inv)
 
-    def _reward_state(self, action: np.ndarray, feet: np.ndarray) -> TensorDict:
+    def _task_state(self) -> dict[str, np.ndarray]:
+        """The published task state (footsteps.envs.task_state.TASK_STATE), as numpy arrays."""
         hm, ep, arrays = self.hm, self.episode, self.physics.arrays
         grf_ind, spd_ind = self.clock.indicators(ep.phase, ep.standing)
         t1, t2 = current_targets(ep.footsteps, ep.index)
         foot_vel = body_linear_velocity(arrays, hm.foot_bodies, hm.root_body)
-        n = self.cfg.num_envs
-        state = {
-            "foot_force": arrays.sensordata[:, hm.foot_touch_adr].sum(axis=-1),
+        touch = arrays.sensordata[:, hm.foot_touch_adr]  # [N, foot, foot|toes]
+        return {
+            "foot_force": touch.sum(axis=-1),
             "foot_speed": np.linalg.norm(foot_vel, axis=-1),
+            "foot_contact": (touch > hm.touch_threshold).any(axis=-1),
+            "foot_pos": self._sole_points(),
+            "phase": ep.phase,
             "grf_indicator": grf_ind,
             "spd_indicator": spd_ind,
-            "foot_pos": feet,
+            "target_1": t1,
+            "target_2": t2,
+            "target_index": ep.index,
+            "plan": ep.footsteps,
+            "mode": ep.mode,
+            "ground_z": ep.ground_z,
             "root_pos": arrays.xpos[:, hm.root_body],
             "root_quat": self._heading_quat(),
             "head_pos": arrays.xpos[:, hm.head_body],
-            "target_1": t1,
-            "target_2": t2,
-            "ground_z": ep.ground_z,
-            "body_weight": np.full(n, hm.body_weight),
+        }
+
+    def _reward_state(self, task: TensorDict, action: np.ndarray) -> TensorDict:
+        """The published task state plus what only the reward terms read (footsteps.rewards)."""
+        hm, ep, arrays = self.hm, self.episode, self.physics.arrays
+        extra = {
+            "body_weight": np.full(self.cfg.num_envs, hm.body_weight),
             "action": action,
             "prev_action": ep.prev_action,
             "torque": arrays.sensordata[:, hm.torque_adr],
             "prev_torque": ep.prev_torque,
         }
-        return TensorDict(
-            {k: torch.as_tensor(v, dtype=torch.float32) for k, v in state.items()}, batch_size=[n]
-        )
+        state = task.copy()  # shallow: the same tensors
+        for key, value in extra.items():
+            state.set(key, torch.as_tensor(value, dtype=torch.float32))
+        return state
 
-    def _task_observations(self) -> dict[str, np.ndarray]:
-        ep, arrays = self.episode, self.physics.arrays
-        t1, t2 = current_targets(ep.footsteps, ep.index)
-        root_pos = arrays.xpos[:, self.hm.root_body]
-        yaw = quat_yaw(self._heading_quat())
-        local = to_root_frame(np.stack([t1, t2], axis=1), root_pos, yaw)
-        return {"clock": self.clock.clock(ep.phase), "footsteps": local.reshape(len(local), 8)}
+    def _task_observations(self, task: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The policy's view of the task: the phase clock, and T1, T2 in the root's heading frame."""
+        yaw = quat_yaw(task["root_quat"])
+        targets = np.stack([task["target_1"], task["target_2"]], axis=1)
+        local = to_root_frame(targets, task["root_pos"], yaw)
+        return {"clock": self.clock.clock(task["phase"]), "footsteps": local.reshape(len(local), 8)}
 
-    def _output(self, terms, terminated, truncated) -> TensorDict:
-        n, dev = self.cfg.num_envs, self.device
+    def _observe(self) -> tuple[dict[str, np.ndarray], TensorDict]:
+        """The walker's and the task's observations (numpy), and the task state (tensors, CPU)."""
+        task = self._task_state()
         obs = walker_observations(self.hm, self.physics.arrays)
-        obs.update(self._task_observations())
+        obs.update(self._task_observations(task))
+        obs[JOINTS_TORQUE] = self.physics.arrays.actuator_force * self._gear
+        # Copies (float32 conversion, or torch.tensor for the counters): the episode arrays
+        # change in place later, and outputs already handed out must not.
+        tensors = {
+            k: torch.tensor(v) if v.dtype != np.float64 else torch.as_tensor(v, dtype=torch.float32)
+            for k, v in task.items()
+        }
+        return obs, TensorDict(tensors, batch_size=[self.cfg.num_envs])
+
+    def _output(self, obs, task: TensorDict, terms, terminated, truncated) -> TensorDict:
+        n, dev = self.cfg.num_envs, self.device
         out = {k: torch.as_tensor(v, dtype=torch.float32, device=dev) for k, v in obs.items()}
         ep = self.episode
-        # Copies: the counters change in place later, outputs already handed out must not.
         out["step_count"] = torch.tensor(ep.step_count, device=dev).reshape(n, 1)
         out["footsteps_reached"] = torch.tensor(ep.reached, device=dev).reshape(n, 1)
+        out["task"] = task
         if terminated is None:
             terminated = truncated = np.zeros(n, dtype=bool)
         flags = {
@@ -312,6 +344,35 @@ class FootstepEnv(EnvBase):
             )
         return TensorDict(out, batch_size=[n], device=dev)
 
+    # -- rendering --------------------------------------------------------------------------
+
+    @property
+    def actuator_names(self) -> list[str]:
+        """dm_control's actuator names (e.g. lfemurrx), in action and joints_torque order."""
+        return [self.hm.model.actuator(i).name.split("/")[-1] for i in range(self.hm.model.nu)]
+
+    def render(self, env_index: int = 0, **options) -> np.ndarray:
+        """[H, W, 3] uint8 frame of simulation `env_index` with its target markers and stair
+        boxes, from a camera following its root; `options` are footsteps.envs.render.RenderOptions.
+
+        TorchRL's PixelRenderTransform calls this (one image for the batch, as a non-tensor
+        "pixels" entry), so its VideoRecorder records the env as is. Raises RenderUnavailable
+        without an OpenGL backend.
+        """
+        opts = RenderOptions(**options)
+        if self._camera is None or self._camera.options != opts:
+            self._close_camera()
+            self._camera = FollowCamera(self.hm.model, opts)
+        data = self.physics.datas[env_index]
+        heading = float(self.episode.footsteps[env_index, 0, 3])  # footstep 0: the spawn heading
+        return self._camera.frame(data, data.xpos[self.hm.root_body], heading)
+
+    def _close_camera(self) -> None:
+        camera, self._camera = self._camera, None
+        if camera is not None:
+            camera.close()
+
     def close(self, *, raise_if_closed: bool = True) -> None:
+        self._close_camera()
         self.physics.close()
         super().close(raise_if_closed=raise_if_closed)

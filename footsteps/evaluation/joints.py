@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from footsteps.evaluation.rollout import EpisodeTrace, JointIndex
+from footsteps.evaluation.rollout import EpisodeTrace
 
 # (column label, joint name without the side letter), in the thesis's column order.
 TABLE_JOINTS = (
@@ -25,8 +25,9 @@ LEGS = (("Left", "l"), ("Right", "r"))
 QUANTITIES = (("torque", "Max Joint Torques [Nm]"), ("speed", "Max Joint Velocities [rad/s]"))
 
 
-def joint_extremes(traces: list[EpisodeTrace], joints: JointIndex) -> dict[str, dict[str, dict[str, float]]]:
-    """{"torque"|"speed": {"Left"|"Right": {column label: max |value|}}}."""
+def joint_extremes(traces: list[EpisodeTrace], actuator_names: list[str]) -> dict[str, dict[str, dict[str, float]]]:
+    """{"torque"|"speed": {"Left"|"Right": {column label: max |value|}}}; the traces' joint
+    columns are in `actuator_names` order (FootstepEnv.actuator_names)."""
     if not traces:
         raise ValueError("no episodes for Table 8.1")
     torque = np.abs(np.concatenate([t.joint_torque for t in traces])).max(axis=0)
@@ -38,9 +39,9 @@ def joint_extremes(traces: list[EpisodeTrace], joints: JointIndex) -> dict[str, 
             table[quantity][leg] = {}
             for label, joint in TABLE_JOINTS:
                 name = prefix + joint
-                if name not in joints.names:
-                    raise KeyError(f"the walker has no actuator {name} (actuators: {joints.names})")
-                table[quantity][leg][label] = float(values[joints.names.index(name)])
+                if name not in actuator_names:
+                    raise KeyError(f"the walker has no actuator {name} (actuators: {actuator_names})")
+                table[quantity][leg][label] = float(values[actuator_names.index(name)])
     return table
 
 

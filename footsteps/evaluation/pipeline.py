@@ -47,29 +47,25 @@ def _analysis_trace(traces):
 def _roll_out_modes(cfg, run: LoadedRun, modes: list[str], out: Path):
     """Episodes, metrics and (optionally) a video for every mode."""
     from footsteps.evaluation.rollout import rollout_mode
-    from footsteps.evaluation.video import VideoHook
+    from footsteps.evaluation.video import EpisodeVideo
 
     traces, per_mode, videos, facts, joints = {}, {}, {}, {}, None
     video_message = None if cfg.video else "video=false"
     for mode in modes:
-        hook = None
+        video = None
         if cfg.video and video_message is None:
-            hook = VideoHook(cfg.render, run.config.env.control_timestep)
+            video = EpisodeVideo(cfg.render, run.config.env.control_timestep)
         t0 = time.perf_counter()
-        try:
-            traces[mode], joints, facts = rollout_mode(
-                run, mode, cfg.episodes, cfg.seed, cfg.num_envs, cfg.max_steps, frame_hook=hook
-            )
-            if hook is not None:
-                if hook.message:
-                    video_message = hook.message
-                else:
-                    path = hook.write(out / "videos" / f"{mode}.mp4")
-                    if path is not None:
-                        videos[mode] = path
-        finally:
-            if hook is not None:
-                hook.close()
+        traces[mode], joints, facts = rollout_mode(
+            run, mode, cfg.episodes, cfg.seed, cfg.num_envs, cfg.max_steps, video=video
+        )
+        if video is not None:
+            if video.message:
+                video_message = video.message
+            else:
+                path = video.write(out / "videos" / f"{mode}.mp4")
+                if path is not None:
+                    videos[mode] = path
         per_mode[mode] = m = mode_metrics(traces[mode])
         log.info("  %-8s plan %.2f  falls %.2f  length %.1f  reward %.3f  (%.1f s)", mode,
                  m["plan_fraction"], m["fall_rate"], m["episode_length"], m["reward"],

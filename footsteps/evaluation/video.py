@@ -1,20 +1,25 @@
-"""MP4 videos of evaluation episodes, rendered offscreen with mujoco.Renderer.
+"""MP4 videos of evaluation episodes, recorded through TorchRL's own video path.
 
-Frames come from the env's own MjData (simulation 0), so the footstep target markers (mocap
-bodies) and stair boxes are drawn as the policy saw them. A free camera follows the root
-(lookat = root position) at a fixed distance, elevation and azimuth (by default relative to the
-walker's heading at spawn: a side view). Without a working OpenGL backend (MUJOCO_GL=egl,
-osmesa) creating the renderer fails; that raises VideoUnavailable, and callers skip the video.
+FootstepEnv.render() draws simulation 0 with its target markers and stair boxes (a camera
+following the root, footsteps.envs.render); TorchRL's PixelRenderTransform, appended to the
+env, puts that frame in every reset and step output as "pixels". The frames of env 0's first
+episode (its reset, then every step) go to a TorchRL VideoRecorder, whose dump() is written as
+an H.264 MP4 (VideoRecorder's own loggers need torchvision's writer; imageio-ffmpeg is enough).
+The recorder is fed from the rollout rather than appended to the env: on a batched env every
+partial reset of another simulation would record env 0's frame once more.
+
+Without a working OpenGL backend (MUJOCO_GL=egl, osmesa) or without imageio, the video is
+skipped and `EpisodeVideo.message` says why.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
-import math
-import os
 from pathlib import Path
 
 import numpy as np
+import torch
 
 log = logging.getLogger(__name__)
 
@@ -23,14 +28,66 @@ class VideoUnavailable(RuntimeError):
     """No video can be made here (no GL backend, or no imageio/ffmpeg)."""
 
 
-def _even(n: int) -> int:
-    return max(16, int(n) - int(n) % 2)
+def render_options(cfg) -> dict:
+    """FootstepEnv.render() options of an evaluation VideoConfig (footsteps.evaluation.schema)."""
+    return {
+        "width": int(cfg.width), "height": int(cfg.height),
+        **{f.name: getattr(cfg.camera, f.name) for f in dataclasses.fields(cfg.camera)},
+        "shadows": bool(cfg.shadows), "reflections": bool(cfg.reflections),
+    }
 
 
-class FollowCamRecorder:
-    """A FrameHook (footsteps.evaluation.rollout) that renders simulation 0 after each step."""
+class Mp4Sink:
+    """What VideoRecorder.dump() writes to (its `logger`): one H.264 MP4 file."""
 
-    def __init__(self, model, root_body: int, cfg, control_timestep: float):
+    def __init__(self, path: str | Path, fps: float):
+        self.path, self.fps = Path(path), float(fps)
+        self.written: Path | None = None
+
+    def log_video(self, name: str, video, step=None, **kwargs) -> None:
+        import imageio.v2 as imageio
+
+        frames = np.asarray(video[0].permute(0, 2, 3, 1))  # [1, T, C, H, W] -> [T, H, W, C]
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        imageio.mimwrite(self.path, list(frames), fps=self.fps, codec="libx264", macro_block_size=2,
+                         quality=7, ffmpeg_log_level="error")
+        self.written = self.path
+
+
+class EpisodeVideo:
+    """Records env 0's first episode of a rollout (footsteps.evaluation.rollout.roll_out).
+
+    `attach()` appends PixelRenderTransform to the env. That transform resets the env once to
+    learn the frame's spec, which draws episode starts; the caller re-seeds the env afterwards,
+    so that a video does not change the episodes.
+    """
+
+    def __init__(self, cfg, control_timestep: float):
+        self.options = render_options(cfg)
+        self.frame_skip = max(1, int(cfg.frame_skip))
+        self.fps = 1.0 / (control_timestep * self.frame_skip)
+        self.max_frames = cfg.max_frames
+        self.pixels = self.recorder = None
+        self.message: str | None = None  # why there is no video
+
+    def attach(self, env) -> bool:
+        """Add the pixels transform to `env`; False (and `message`) when no video can be made."""
+        try:
+            self._check(env)
+        except VideoUnavailable as err:
+            self.message = str(err)
+            log.warning("%s", err)
+            return False
+        from torchrl.record import PixelRenderTransform, VideoRecorder
+
+        self.pixels = PixelRenderTransform(**self.options)
+        env.append_transform(self.pixels)
+        _ = env.observation_spec  # the spec probe (a reset) happens now, not mid-rollout
+        self.recorder = VideoRecorder(None, tag="video", skip=1, max_frames=self.max_frames,
+                                      make_grid=False)
+        return True
+
+    def _check(self, env) -> None:
         try:
             import imageio.v2  # noqa: F401
             import imageio_ffmpeg  # noqa: F401
@@ -38,102 +95,41 @@ class FollowCamRecorder:
             raise VideoUnavailable(
                 f"video skipped: {err.name} is not installed (pip install imageio imageio-ffmpeg)"
             ) from err
-        backend = os.environ.get("MUJOCO_GL", "")
-        if backend.lower() in ("disable", "disabled", "off", "false", "0"):
-            raise VideoUnavailable(
-                "video skipped: rendering is disabled (MUJOCO_GL=disable: no EGL or OSMesa library "
-                "was found); install one and set MUJOCO_GL=egl or osmesa, or pass video=false"
-            )
-        self.width, self.height = _even(cfg.width), _even(cfg.height)
-        max_w, max_h = model.vis.global_.offwidth, model.vis.global_.offheight
-        if self.width > max_w or self.height > max_h:
-            raise ValueError(
-                f"render size {self.width}x{self.height} exceeds the model's offscreen buffer "
-                f"{max_w}x{max_h}; lower render.width / render.height"
-            )
-        import mujoco
+        from footsteps.envs.render import RenderUnavailable
 
         try:
-            self.renderer = mujoco.Renderer(model, self.height, self.width)
-        except Exception as err:  # the GL context cannot be made: no display, no EGL/OSMesa
-            raise VideoUnavailable(
-                f"video skipped: no working OpenGL backend (MUJOCO_GL={backend or 'unset'}): "
-                f"{type(err).__name__}: {err}. Set MUJOCO_GL=egl or osmesa, or pass video=false"
-            ) from err
-        scene = self.renderer.scene
-        scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(cfg.shadows)
-        scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = bool(cfg.reflections)
-        self.camera = mujoco.MjvCamera()
-        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self.camera.distance = float(cfg.camera.distance)
-        self.camera.elevation = float(cfg.camera.elevation)
-        self.camera.azimuth = float(cfg.camera.azimuth)
-        self.cam_cfg = cfg.camera
-        self.root_body = root_body
-        self.frame_skip = max(1, int(cfg.frame_skip))
-        self.max_frames = cfg.max_frames
-        self.fps = 1.0 / (control_timestep * self.frame_skip)
-        self.frames: list[np.ndarray] = []
+            env.render(**self.options)  # fails here, before any transform is added, without GL
+        except RenderUnavailable as err:
+            raise VideoUnavailable(f"video skipped: {err}; or pass video=false") from err
 
-    def __call__(self, base, step: int) -> None:
-        data = base.physics.datas[0]
-        if step == 0:
-            self.frames = []
-            if self.cam_cfg.relative_azimuth:
-                heading = float(base.episode.footsteps[0, 0, 3])
-                self.camera.azimuth = math.degrees(heading) + float(self.cam_cfg.azimuth)
-        if step % self.frame_skip or (self.max_frames is not None and len(self.frames) >= self.max_frames):
-            return
-        self.camera.lookat[:] = data.xpos[self.root_body]
-        self.renderer.update_scene(data, camera=self.camera)
-        self.frames.append(self.renderer.render().copy())
+    @property
+    def recording(self) -> bool:
+        return self.pixels is not None and self.pixels.enabled
+
+    def add(self, output, step: int) -> None:
+        """Record the "pixels" of a reset or step output (env 0 after `step` steps)."""
+        if self.recording and step % self.frame_skip == 0:
+            from tensordict import TensorDict
+
+            frame = torch.as_tensor(np.asarray(output.get_non_tensor("pixels")))
+            self.recorder(TensorDict({"pixels": frame}, batch_size=[]))
+
+    def stop(self) -> None:
+        """No more frames: the env stops rendering."""
+        if self.recording:
+            self.pixels.switch(False)
+
+    @property
+    def frames(self) -> list:
+        """The frames recorded so far, [3, H, W] uint8 tensors (VideoRecorder's buffer)."""
+        return [] if self.recorder is None else list(self.recorder.obs)
 
     def write(self, path: str | Path) -> Path | None:
-        """Write the frames as an H.264 MP4; None when there are no frames."""
-        import imageio.v2 as imageio
-
-        if not self.frames:
+        """Write the recorded frames as an MP4 through VideoRecorder.dump(); None without frames."""
+        if self.recorder is None or not self.recorder.obs:
             return None
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        imageio.mimwrite(path, self.frames, fps=self.fps, codec="libx264", macro_block_size=2,
-                         quality=7, ffmpeg_log_level="error")
-        return path
-
-    def close(self) -> None:
-        renderer, self.renderer = getattr(self, "renderer", None), None
-        if renderer is not None:
-            renderer.close()
-
-
-class VideoHook:
-    """Creates a FollowCamRecorder on the first frame (when the env's model exists).
-
-    If no video can be made, `message` says why and the hook does nothing afterwards.
-    """
-
-    def __init__(self, cfg, control_timestep: float):
-        self.cfg, self.control_timestep = cfg, control_timestep
-        self.recorder: FollowCamRecorder | None = None
-        self.message: str | None = None
-
-    def __call__(self, base, step: int) -> None:
-        if self.message is not None:
-            return
-        if self.recorder is None:
-            try:
-                self.recorder = FollowCamRecorder(base.hm.model, base.hm.root_body, self.cfg,
-                                                  self.control_timestep)
-            except VideoUnavailable as err:
-                self.message = str(err)
-                log.warning("%s", err)
-                return
-        self.recorder(base, step)
-
-    def write(self, path) -> Path | None:
-        return None if self.recorder is None else self.recorder.write(path)
-
-    def close(self) -> None:
-        if self.recorder is not None:
-            self.recorder.close()
-            self.recorder = None
+        sink = Mp4Sink(path, self.fps)
+        self.recorder.logger = sink
+        self.recorder.dump()
+        self.recorder.logger = None
+        return sink.written
