@@ -3,9 +3,12 @@
 One env object holds `num_envs` simulations (one MjData each, one compiled model) and steps them
 together. Each simulation has its own footstep plan, stair boxes, target markers, phase clock and
 random stream. Episodes that end are reset in place through TorchRL's partial reset ("_reset").
-The step writes every walker observable (dm_control names), the task's clock and footsteps, each
-reward term under ("reward_terms", name), and terminated / truncated apart. Concatenating the
-policy input and summing the reward are transforms (footsteps.envs.transforms).
+This class is the glue: physics (footsteps.sim), task logic and episode starts (footsteps.task)
+and reward terms (footsteps.rewards) do the work. The step writes every walker observable
+(dm_control names), the task's clock and footsteps, the published task state under
+("task", name) (footsteps.envs.task_state), each reward term under ("reward_terms", name), and
+terminated / truncated apart. Concatenating the policy input and summing the reward are
+transforms (footsteps.envs.transforms); render() draws one simulation (footsteps.envs.render).
 """
 
 from __future__ import annotations
