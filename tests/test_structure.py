@@ -101,3 +101,19 @@ def test_run_folder_names_are_not_written_out_elsewhere():
         if literal.search(line)
     ]
     assert offenders == []
+
+
+def test_nothing_outside_the_env_reads_its_internals():
+    """Evaluation, training and the transforms read the env's outputs (the published task state,
+    footsteps.envs.task_state) and its public API, never its physics, task or reward objects."""
+    internals = re.compile(
+        r"\b(?:base|env|base_env)\.(?:physics|episode|hm|rewards|reward_cfg|stand|clock|starts|cfg|task"
+        r"|_\w+)\b"
+    )
+    offenders = [
+        f"{path.relative_to(ROOT)}:{i}: {line.strip()}"
+        for path in PACKAGE.rglob("*.py") if path.name != "footstep_env.py"
+        for i, line in enumerate(path.read_text().splitlines(), 1)
+        if internals.search(line.split("#")[0])
+    ]
+    assert offenders == []
