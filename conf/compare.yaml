@@ -4,14 +4,8 @@ defaults:
   - override hydra/job_logging: stdout
   - _self_
 
-runs: []
-sweep: null
-# Runs with no <run>/eval/metrics.json are evaluated with these settings first.
-evaluate:
-  run: ""
-  episodes: 5
-  video: false
-  wandb: false
+# The values are the schema's (CompareConfig): runs with no <run>/eval/metrics.json are
+# evaluated first with its `evaluate` settings (no video, no wandb), e.g. evaluate.episodes=10.
 
 hydra:
   output_subdir: null

@@ -4,11 +4,7 @@ defaults:
   - override hydra/job_logging: stdout
   - _self_
 
-run: ???
-modes: [standing, forward, backward, lateral, curved, stairs]
-episodes: 5
-seed: 0
-video: true
+# The values are the schema's (EvaluateConfig); run= is required.
 
 # Outputs go to out_dir (default <run>/eval); Hydra itself writes nothing.
 hydra:
