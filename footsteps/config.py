@@ -12,6 +12,7 @@ checks both rules). Experiments (conf/experiment/) set only what they change.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -104,6 +105,22 @@ class Config:
     # update (on this host, as soon as the holder's pid is gone).
     lock_lease_s: float = 3600.0
     extra: dict[str, Any] = field(default_factory=dict)  # free-form notes, logged with the run
+
+
+def upgrade_saved_config(config: dict) -> dict:
+    """A copy of a config saved by an older footsteps, in today's keys.
+
+    reward.height_goal (before the height goal became one setting): null was the stand pose's
+    height, which is today's default; a value is reward.terms.height.params.goal.
+    """
+    config = copy.deepcopy(config)
+    reward = config.get("reward") or {}
+    if "height_goal" in reward:
+        goal = reward.pop("height_goal")
+        height = (reward.get("terms") or {}).get("height")
+        if goal is not None and height is not None:
+            height.setdefault("params", {}).setdefault("goal", goal)
+    return config
 
 
 def register_configs() -> None:

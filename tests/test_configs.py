@@ -424,3 +424,16 @@ def test_the_height_goal_is_one_setting():
     assert not hasattr(RewardConfig(), "height_goal")
     cfg = make_config(["+reward.terms.height.params.goal=1.05"])
     assert cfg.reward.terms["height"].params == {"goal": 1.05}
+
+
+def test_configs_saved_with_the_old_height_goal_still_load():
+    from footsteps.config import upgrade_saved_config
+    from footsteps.evaluation.runs import config_from_dict
+
+    saved = OmegaConf.to_container(OmegaConf.structured(make_config()))
+    saved["reward"]["height_goal"] = None  # what runs saved before the height goal was one setting
+    assert upgrade_saved_config(saved)["reward"] == OmegaConf.to_container(OmegaConf.structured(make_config()))["reward"]
+    assert "height_goal" in saved["reward"]  # the saved dict itself is left as it was
+    saved["reward"]["height_goal"] = 1.07
+    cfg = config_from_dict(saved, "old run")
+    assert cfg.reward.terms["height"].params == {"goal": 1.07}

@@ -60,28 +60,12 @@ def locate_run(path: str | Path) -> RunFiles:
     return RunFiles(p, run_folder.checkpoint_file(p), run_folder.config_file(p))
 
 
-def upgrade_saved_config(config: dict) -> dict:
-    """A copy of a config saved by an older footsteps, in today's keys.
-
-    reward.height_goal (before the height goal became one setting): null was the stand pose's
-    height, which is today's default; a value is reward.terms.height.params.goal.
-    """
-    config = copy.deepcopy(config)
-    reward = config.get("reward") or {}
-    if "height_goal" in reward:
-        goal = reward.pop("height_goal")
-        height = (reward.get("terms") or {}).get("height")
-        if goal is not None and height is not None:
-            height.setdefault("params", {}).setdefault("goal", goal)
-    return config
-
-
 def config_from_dict(config: dict, source: str | Path):
     """The typed footsteps Config of a saved (resolved) config dict."""
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
-    from footsteps.config import Config
+    from footsteps.config import Config, upgrade_saved_config
 
     def build(d: dict):
         return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(Config), d))

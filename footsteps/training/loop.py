@@ -12,7 +12,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDictBase
 from tqdm import tqdm
 
-from footsteps.config import Config
+from footsteps.config import Config, upgrade_saved_config
 from footsteps.config_checks import check_config
 from footsteps.run_folder import config_file
 from footsteps.training.builders import make_env, make_loss, make_models
@@ -81,7 +81,7 @@ class Trainer:
         if not (self.cfg.resume and path.exists()):
             return None
         state = load_checkpoint(path)
-        check_resume_config(state["config"], self.config_dict, str(path))
+        check_resume_config(upgrade_saved_config(state["config"]), self.config_dict, str(path))
         return state
 
     def _resume(self, state: dict) -> None:
