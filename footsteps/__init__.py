@@ -36,6 +36,13 @@ def quiet_library_warnings() -> None:
         "ignore", message=r"Creating \w+WeightUpdater which inherits from WeightUpdaterBase",
         category=DeprecationWarning,
     )
+    # wandb 0.31 imports a deprecated opentelemetry module; nothing a user can act on.
+    warnings.filterwarnings("ignore", message=r"The opentelemetry\._logs module is deprecated",
+                            category=DeprecationWarning)
+    import logging
+
+    # PyOpenGL logs "No OpenGL_accelerate module loaded" at INFO when rendering starts.
+    logging.getLogger("OpenGL.acceleratesupport").setLevel(logging.WARNING)
 
 
 quiet_library_warnings()

@@ -9,7 +9,7 @@ DIR/summary.csv and DIR/summary.md and printed. It runs by itself at the end of 
 
 Options: --metrics a,b,c (the metric columns, default a few headline ones; "all" for every
 numeric column of metrics.csv), --out FOLDER (default DIR), --quiet, --check (exit 1 unless every
-job is done: for scripts).
+job is done: for scripts). A multirun in which a job failed exits with status 1 after the summary.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from typing import Any
 
 from footsteps.run_folder import (
     CHECKPOINT_FILE,
+    EVAL_DIR,
     METRICS_FILE,
     STATUS_FILE,
     metrics_file,
@@ -52,7 +53,9 @@ def find_jobs(sweep_dir: Path) -> list[Path]:
     for marker in (STATUS_FILE, METRICS_FILE, CHECKPOINT_FILE):
         for path in sweep_dir.rglob(marker):
             job = run_dir_of_checkpoint(path) if marker == CHECKPOINT_FILE else path.parent
-            if ".submitit" not in job.parts and "wandb" not in job.parts:
+            inside = job.relative_to(sweep_dir).parts
+            # an evaluation (<job>/eval/metrics.csv), submitit's and wandb's files are not jobs
+            if not {".submitit", "wandb", EVAL_DIR} & set(inside):
                 found.add(job)
     return sorted(found)
 
@@ -193,6 +196,8 @@ class SweepSummaryCallback(_Callback):
         failed = [r["job"] for r in rows if r["state"] == "failed"]
         if failed:
             log.warning("%d of %d jobs failed: %s (see their status.json)", len(failed), len(rows), ", ".join(failed))
+            # Hydra turns a callback's exception into a warning; an exit status reaches scripts.
+            raise SystemExit(1)
 
 
 if __name__ == "__main__":

@@ -120,8 +120,12 @@ def resumed(interrupted):
 
 
 def test_sigterm_saves_and_exits(interrupted):
-    assert interrupted["returncode"] == 0, interrupted["output"][-3000:]
+    # a stopped run is not a finished one: 128 + SIGTERM, as a shell reports a signal
+    assert interrupted["returncode"] == 128 + signal.SIGTERM, interrupted["output"][-3000:]
     assert "received SIGTERM" in interrupted["output"]
+    # third-party noise stays out of a run's output
+    for noise in ("DeprecationWarning", "opentelemetry", "No OpenGL_accelerate"):
+        assert noise not in interrupted["output"], noise
     frames = interrupted["state"]["frames"]
     assert 0 < frames < TOTAL
     assert frames % FRAMES_PER_BATCH == 0

@@ -141,7 +141,7 @@ def test_sigterm_saves_the_job_and_ends_the_sweep(basic_sweep):
 def test_relaunch_skips_done_and_resumes_stopped(basic_sweep):
     first, second, jobs = basic_sweep["first"], basic_sweep["second"], basic_sweep["jobs"]
     context = f"statuses: {json.dumps(second['status'], indent=1)[-3000:]}\nlog:\n{second['output'][-4000:]}"
-    assert second["returncode"] == 0, context
+    assert second["returncode"] == 1, context  # job 100 failed again: the sweep says so
     # Done: skipped, nothing rewritten.
     assert "already done (1024 frames), skipping" in second["output"], context
     assert (jobs[128] / "metrics.csv").read_text() == first["metrics_128"]

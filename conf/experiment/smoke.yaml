@@ -16,5 +16,3 @@ env:
   termination:
     max_steps: 100
 checkpoint_every: 1
-logger:
-  progress_bar: false

@@ -35,6 +35,9 @@ class StandPose:
     source: str  # "mocap:<clip>" or "solved"
 
 
+_FALLBACK_SAID = False
+
+
 def load_stand_pose(hm: HumanoidModel, source: str = "auto") -> StandPose:
     """`source`: "auto" (the mocap clip when available, else solved), "mocap" or "solved"."""
     if source not in ("auto", "mocap", "solved"):
@@ -50,7 +53,10 @@ def load_stand_pose(hm: HumanoidModel, source: str = "auto") -> StandPose:
                     "import cmu_mocap_data; cmu_mocap_data.get_path_for_cmu('2020')\"` online "
                     "once, or use env.stand_pose=solved."
                 ) from err
-            log.info("stand pose: %s; solving a standing pose instead", err)
+            global _FALLBACK_SAID
+            if not _FALLBACK_SAID:  # once per process, not once per env built (compare builds many)
+                log.info("stand pose: %s; solving a standing pose instead", err)
+                _FALLBACK_SAID = True
     return _solved(hm)
 
 

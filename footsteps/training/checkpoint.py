@@ -28,6 +28,10 @@ CHECKPOINT_NAME = Path(CHECKPOINT_FILE).name
 _TMP_PREFIX = f".{CHECKPOINT_NAME}.tmp-"
 
 
+class CheckpointError(RuntimeError):
+    """A checkpoint file that is damaged or not footsteps's."""
+
+
 class CheckpointDiskFullError(OSError):
     """The disk filled up while a checkpoint was written; the previous one is untouched."""
 
@@ -96,15 +100,15 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     except Exception as err:  # torch raises several types for a truncated or foreign file
         raise _unreadable(path, err) from None
     if not isinstance(state, dict) or state.get("format") != FORMAT_VERSION:
-        raise RuntimeError(
+        raise CheckpointError(
             f"{path} is not a footsteps checkpoint of format {FORMAT_VERSION} "
             f"(found {state.get('format') if isinstance(state, dict) else type(state).__name__})"
         )
     return state
 
 
-def _unreadable(path: Path, err: Exception) -> RuntimeError:
-    return RuntimeError(
+def _unreadable(path: Path, err: Exception) -> CheckpointError:
+    return CheckpointError(
         f"{path} is not a readable footsteps checkpoint ({type(err).__name__}: {_first_line(err)}); "
         "delete it to start the run afresh, or point run_dir at another run"
     )

@@ -174,10 +174,10 @@ def run_job(dcfg: DictConfig) -> float:
             )
         cfg = OmegaConf.to_object(dcfg)
         metrics = train_job(cfg, run_dir, job, multirun=multirun)
-    except RunFolderBusyError:
+    except RunFolderBusyError as err:
         if not multirun:
-            raise
-        log.exception("job %s refused (the sweep goes on)", run_dir)  # its status is the holder's
+            exit_with_message(err)
+        log.error("job %s refused (the sweep goes on): %s", run_dir, err)  # its status is the holder's
         return float("nan")
     except Exception as err:
         if (read_status(run_dir) or {}).get("state") != "failed":  # failed before training
@@ -186,10 +186,33 @@ def run_job(dcfg: DictConfig) -> float:
                 traceback=traceback.format_exc(),
             )
         if not multirun:
+            if isinstance(err, user_errors()):
+                exit_with_message(err)
             raise
         log.exception("job %s failed (the sweep goes on)", run_dir)
         return float("nan")
+    stopped = read_status(run_dir) or {}
+    if not multirun and stopped.get("state") == "stopped" and stopped.get("signal"):
+        # Saved, but not finished: say so to the shell or scheduler (128 + signal, as shells do).
+        sys.exit(128 + signal.Signals[stopped["signal"]].value)
     return float(metrics.get("train/episode_reward", float("nan")))
+
+
+def user_errors() -> tuple[type[BaseException], ...]:
+    """Errors whose message says everything (bad input, what to do): no traceback for those."""
+    from footsteps.config_checks import ConfigError
+    from footsteps.decoders import DecoderCheckpointError, DecoderFetchError
+    from footsteps.safe_files import UnsafeFileError
+    from footsteps.training.checkpoint import CheckpointDiskFullError, CheckpointError
+    from footsteps.training.resume_check import ResumeConfigError
+
+    return (ConfigError, DecoderCheckpointError, DecoderFetchError, UnsafeFileError, CheckpointError,
+            CheckpointDiskFullError, ResumeConfigError, RunFolderBusyError)
+
+
+def exit_with_message(err: BaseException) -> None:
+    print(f"error: {err}", file=sys.stderr)
+    sys.exit(2)
 
 
 def train_job(cfg, run_dir: Path, job: dict | None = None, multirun: bool = False) -> dict:

@@ -59,12 +59,16 @@ def _show(value: Any) -> str:
     return "(absent)" if value is _ABSENT else repr(value)
 
 
+class ResumeConfigError(RuntimeError):
+    """The run would resume with settings other than those it was trained with."""
+
+
 def check_resume_config(saved: dict, new: dict, checkpoint: str) -> None:
     diffs = config_differences(saved, new)
     if not diffs:
         return
     lines = "\n  ".join(f"{key}: {_show(old)} -> {_show(cur)}" for key, old, cur in diffs)
-    raise RuntimeError(
+    raise ResumeConfigError(
         f"refusing to resume {checkpoint}: the config differs from the one it was trained with "
         f"in {len(diffs)} setting{'s' * (len(diffs) > 1)} (saved -> now):\n  {lines}\n"
         "Either train in a new run_dir, or pass resume=false to start this run afresh "

@@ -1,0 +1,54 @@
+"""What a script or scheduler sees: exit statuses, messages without tracebacks, honest summaries."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def train_cli(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess:
+    args = [sys.executable, "-m", "footsteps.train", "experiment=smoke", "logger=csv",
+            f"run_dir={tmp_path / 'run'}", f"hydra.run.dir={tmp_path / 'hydra'}", *overrides]
+    return subprocess.run(args, env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_bad_input_is_one_message_and_status_2(tmp_path):
+    missing = tmp_path / "nowhere" / "model.ckpt"
+    out = train_cli(tmp_path, "arch=locomotion", f"decoder.checkpoint={missing}")
+    assert out.returncode == 2, out.stderr[-3000:]
+    assert f"error: decoder checkpoint {missing} (decoder.checkpoint) does not exist" in out.stderr
+    assert "Traceback" not in out.stderr + out.stdout
+    status = json.loads((tmp_path / "run" / "status.json").read_text())
+    assert status["state"] == "failed" and "does not exist" in status["error"]
+
+
+def test_summary_does_not_count_evaluations_as_jobs(tmp_path):
+    from footsteps.sweep_summary import find_jobs, main
+
+    job = tmp_path / "sweep" / "arch=simple"
+    (job / "eval").mkdir(parents=True)
+    (job / "status.json").write_text(json.dumps({"state": "done", "frames": 512, "total_frames": 512}))
+    (job / "metrics.csv").write_text("step,train/reward\n512,0.5\n")
+    (job / "eval" / "metrics.csv").write_text("mode,fall_rate\nforward,0.0\n")
+    assert find_jobs(tmp_path / "sweep") == [job]
+    assert main([str(tmp_path / "sweep"), "--check", "--quiet"]) == 0
+
+
+def test_stand_pose_fallback_said_once(caplog):
+    from footsteps.sim import stand_pose
+    from footsteps.sim.model import build_humanoid_model
+
+    stand_pose._FALLBACK_SAID = False
+    hm = build_humanoid_model()
+    with caplog.at_level(logging.INFO, logger="footsteps.sim.stand_pose"):
+        for _ in range(3):
+            stand_pose.load_stand_pose(hm)
+    said = [r for r in caplog.records if "solving a standing pose instead" in r.getMessage()]
+    assert len(said) <= 1  # none when the mocap file is installed
