@@ -52,3 +52,20 @@ def test_stand_pose_fallback_said_once(caplog):
             stand_pose.load_stand_pose(hm)
     said = [r for r in caplog.records if "solving a standing pose instead" in r.getMessage()]
     assert len(said) <= 1  # none when the mocap file is installed
+
+
+def test_compare_names_mixed_evaluation_settings(caplog):
+    from footsteps.evaluation.comparison import _warn_on_mixed_settings, mixed_settings
+
+    def entry(label, **settings):
+        return {"label": label, "metrics": {"settings": {"episodes": 10, "max_steps": 800,
+                                                         "modes": ["forward"], "seed": 0, **settings}}}
+
+    same = [entry("a"), entry("b")]
+    assert mixed_settings(same) == {}
+    mixed = [entry("a"), entry("b", episodes=2, modes=["forward", "stairs"])]
+    assert mixed_settings(mixed) == {"episodes": {"a": 10, "b": 2},
+                                     "modes": {"a": ["forward"], "b": ["forward", "stairs"]}}
+    with caplog.at_level(logging.WARNING):
+        _warn_on_mixed_settings(mixed)
+    assert "different episodes (a: 10, b: 2)" in caplog.text and "different modes" in caplog.text

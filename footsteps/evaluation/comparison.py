@@ -75,6 +75,24 @@ def _mean_or_none(values):
     return float(np.mean(values)) if values else None
 
 
+def mixed_settings(entries: list[dict]) -> dict[str, dict]:
+    """Evaluation settings (episodes, steps, modes, seed) that differ between the runs: name ->
+    {run label: value}. Metrics from different settings are not comparable."""
+    mixed = {}
+    for key in ("episodes", "max_steps", "modes", "seed", "num_envs"):
+        values = {e["label"]: e["metrics"].get("settings", {}).get(key) for e in entries}
+        if len({json.dumps(v, sort_keys=True) for v in values.values()}) > 1:
+            mixed[key] = values
+    return mixed
+
+
+def _warn_on_mixed_settings(entries: list[dict]) -> None:
+    for key, values in mixed_settings(entries).items():
+        log.warning("the runs were evaluated with different %s (%s): their metrics are not directly "
+                    "comparable; re-evaluate them with the same settings (python -m footsteps.evaluate)",
+                    key, ", ".join(f"{run}: {v}" for run, v in values.items()))
+
+
 def compare_runs(cfg) -> dict:
     """Compare the runs of a CompareConfig; returns the summary written to compare.json."""
     paths = [str(p) for p in cfg.runs]
@@ -104,6 +122,7 @@ def compare_runs(cfg) -> dict:
         entries.append({"run": m["run"], "arch": m["arch"], "seed": m.get("train_seed", 0),
                         "frames": m.get("frames"), "metrics": m})
     _labels(entries)
+    _warn_on_mixed_settings(entries)
     archs = sorted({e["arch"] for e in entries},
                    key=lambda a: (ARCH_ORDER.index(a) if a in ARCH_ORDER else len(ARCH_ORDER), a))
     modes = [m for m in EVAL_MODES if any(m in e["metrics"]["modes"] for e in entries)]
