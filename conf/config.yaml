@@ -20,7 +20,8 @@ hydra:
     # stopped ones (docs/sweeps.md); the job folder is the job's overrides, so it is the same on
     # every launch and after a submitit requeue.
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra:job.override_dirname}
+    # (file paths in it are shortened to a readable token: footsteps/training/job_folder.py)
+    subdir: ${job_folder:${hydra:job.override_dirname}}
   job:
     chdir: false
     config:

@@ -27,7 +27,11 @@ class DecoderConfig:
     """The frozen MoCapAct low-level decoder; set by arch=locomotion|general, none for simple."""
 
     name: Optional[str] = MISSING  # released checkpoint: locomotion | general; null: no decoder
-    checkpoint: Optional[str] = None  # a local .ckpt file; overrides `name`
+    # Local .ckpt files per architecture, so one sweep over arch=simple,locomotion,general can
+    # name both decoders (arch=simple ignores every decoder setting).
+    checkpoints: dict[str, Optional[str]] = field(
+        default_factory=lambda: {"locomotion": None, "general": None})
+    checkpoint: Optional[str] = None  # a local .ckpt file for whichever decoder arch runs
     cache_dir: Optional[str] = None  # default: $FOOTSTEPS_CACHE or ~/.cache/footsteps/decoders
     auto_fetch: bool = True  # download MoCapAct's release on first use when missing
     max_latent: float = 3.0  # the policy's latent box, +-

@@ -16,10 +16,12 @@ import hydra
 from omegaconf import DictConfig
 
 from footsteps.config import Config, register_configs
+from footsteps.training.job_folder import register_resolver
 from footsteps.training.stop import StopRequest
 
 log = logging.getLogger("footsteps.train")
 register_configs()
+register_resolver()
 
 
 def run_training(cfg: Config, run_dir: Path) -> dict:

@@ -483,3 +483,14 @@ def test_evaluation_is_logged_at_the_runs_frames(trained, tmp_path):
     rows = [row for f in offline_runs(tmp_path / "eval") for row in history(f)]
     assert rows and all(step == frames for step, _ in rows), rows
     assert any(any(k.startswith("eval/") for k in keys) for _, keys in rows)
+
+
+def test_decoder_setting_that_names_a_directory(tmp_path):
+    from footsteps.decoders import DecoderCheckpointError
+    from footsteps.training.builders import make_decoder
+
+    folder = tmp_path / "decoders"
+    folder.mkdir()
+    cfg = compose_train_config(["arch=locomotion", f"decoder.checkpoint={folder}"])
+    with pytest.raises(DecoderCheckpointError, match="is a directory, not a file"):
+        make_decoder(cfg.decoder)

@@ -80,9 +80,9 @@ def resolve_checkpoint(
     """
     if path is not None:
         explicit = Path(path).expanduser()
-        if not explicit.is_file():
+        if not explicit.exists():
             raise DecoderFetchError(f"decoder checkpoint {explicit} (decoder.checkpoint) does not exist")
-        return explicit
+        return explicit  # a directory or FIFO is named as such by the loader
     cached = cached_checkpoint_path(name, cache_dir)
     if cached.is_file():
         return cached

@@ -12,13 +12,21 @@ from footsteps.ppo import models
 from footsteps.ppo.normalization import ReturnNormalizer
 
 
+def decoder_file(d: DecoderConfig) -> str | None:
+    """The local file for decoder `d.name`: decoder.checkpoint, else decoder.checkpoints[name]."""
+    unknown = sorted(set(d.checkpoints) - {"locomotion", "general"})
+    if unknown:
+        raise ValueError(f"decoder.checkpoints has unknown architectures {unknown}: use locomotion, general")
+    return d.checkpoint or d.checkpoints.get(d.name)
+
+
 def make_decoder(d: DecoderConfig):
     """The LowLevelDecoder transform of arch=locomotion|general; None for arch=simple."""
-    if d.name is None and d.checkpoint is None:
+    if d.name is None:  # arch=simple: decoder settings (e.g. of a mixed sweep) do not apply
         return None
     from footsteps.decoders import LowLevelDecoder, resolve_checkpoint
 
-    path = resolve_checkpoint(d.name, d.checkpoint, d.cache_dir, auto_fetch=d.auto_fetch)
+    path = resolve_checkpoint(d.name, decoder_file(d), d.cache_dir, auto_fetch=d.auto_fetch)
     return LowLevelDecoder.from_checkpoint(path, max_latent=d.max_latent)
 
 

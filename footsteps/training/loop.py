@@ -26,7 +26,7 @@ from footsteps.training.checkpoint import (
 )
 from footsteps.training.collectors import make_collector
 from footsteps.training.metrics_logger import MetricsLogger
-from footsteps.training.resume_check import check_resume_config
+from footsteps.training.resume_check import check_resume_config, with_current_defaults
 from footsteps.training.run_lock import RunLock
 
 log = logging.getLogger("footsteps.train")
@@ -81,7 +81,8 @@ class Trainer:
         if not (self.cfg.resume and path.exists()):
             return None
         state = load_checkpoint(path)
-        check_resume_config(upgrade_saved_config(state["config"]), self.config_dict, str(path))
+        saved = with_current_defaults(upgrade_saved_config(state["config"]))
+        check_resume_config(saved, self.config_dict, str(path))
         return state
 
     def _resume(self, state: dict) -> None:

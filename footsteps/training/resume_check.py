@@ -59,6 +59,20 @@ def _show(value: Any) -> str:
     return "(absent)" if value is _ABSENT else repr(value)
 
 
+def with_current_defaults(saved: dict) -> dict:
+    """The saved config with settings added since it was written at their defaults (an old run
+    used what is now the default of an option it did not have)."""
+    from omegaconf import OmegaConf
+
+    from footsteps.config import Config
+
+    try:
+        merged = OmegaConf.merge(OmegaConf.structured(Config), saved)
+        return OmegaConf.to_container(merged, resolve=True, throw_on_missing=False)
+    except Exception:  # noqa: BLE001 - a type that changed since: compare as saved
+        return saved
+
+
 class ResumeConfigError(RuntimeError):
     """The run would resume with settings other than those it was trained with."""
 

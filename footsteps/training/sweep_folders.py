@@ -13,6 +13,8 @@ from collections import defaultdict
 
 from hydra.experimental.callback import Callback
 
+from footsteps.training.job_folder import job_folder_name
+
 log = logging.getLogger("footsteps.train")
 
 
@@ -46,7 +48,7 @@ def job_folders(config) -> dict[str, list[list[str]]] | None:
                 parser.parse_overrides(job), exclude_keys=list(dirname_cfg.exclude_keys),
                 item_sep=dirname_cfg.item_sep, kv_sep=dirname_cfg.kv_sep,
             )
-            folders[name].append(job)
+            folders[job_folder_name(name)].append(job)
     return folders
 
 
