@@ -69,3 +69,11 @@ def test_compare_names_mixed_evaluation_settings(caplog):
     with caplog.at_level(logging.WARNING):
         _warn_on_mixed_settings(mixed)
     assert "different episodes (a: 10, b: 2)" in caplog.text and "different modes" in caplog.text
+
+
+def test_no_divisibility_warning_from_the_collector(tmp_path):
+    # 100 M thesis frames are not a multiple of 57,600: the collector is asked for whole batches.
+    out = train_cli(tmp_path, "env.num_envs=2", "algo.frames_per_batch=64", "algo.minibatch_size=32",
+                    "algo.total_frames=100", "torch_threads=1")
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "divisible" not in out.stderr + out.stdout

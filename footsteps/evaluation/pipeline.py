@@ -11,6 +11,8 @@ import logging
 import time
 from pathlib import Path
 
+from tqdm import tqdm
+
 from footsteps import run_folder
 from footsteps.evaluation import plots, report
 from footsteps.evaluation.files import write_csv, write_json
@@ -51,7 +53,9 @@ def _roll_out_modes(cfg, run: LoadedRun, modes: list[str], out: Path):
 
     traces, per_mode, videos, facts, joints = {}, {}, {}, {}, None
     video_message = None if cfg.video else "video=false"
-    for mode in modes:
+    bar = tqdm(modes, desc="evaluate", unit="mode", dynamic_ncols=True, disable=len(modes) < 2)
+    for mode in bar:
+        bar.set_postfix(mode=mode)
         video = None
         if cfg.video and video_message is None:
             video = EpisodeVideo(cfg.render, run.config.env.control_timestep)
@@ -70,6 +74,7 @@ def _roll_out_modes(cfg, run: LoadedRun, modes: list[str], out: Path):
         log.info("  %-8s plan %.2f  falls %.2f  length %.1f  reward %.3f  (%.1f s)", mode,
                  m["plan_fraction"], m["fall_rate"], m["episode_length"], m["reward"],
                  time.perf_counter() - t0)
+    bar.close()
     return traces, per_mode, videos, facts, joints, video_message
 
 

@@ -125,6 +125,9 @@ class Trainer:
             log.info("run already complete (%d frames)", self.frames)
             return metrics
         self.base_env.curriculum_frames = self.frames
+        # Whole batches only (what the loop trains on anyway), so torchrl does not warn that
+        # total_frames is not divisible by frames_per_batch.
+        remaining -= remaining % cfg.algo.frames_per_batch
         self.collector = make_collector(cfg, self.env, self.actor, remaining)
         bar = tqdm(
             total=cfg.algo.total_frames, initial=self.frames, unit="frames", dynamic_ncols=True,
