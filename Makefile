@@ -14,10 +14,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test,launchers]'
 	touch $(STAMP)
 
-# The tests also run collector=ray and the Ray launcher on a local Ray instance. The plugin goes in
-# without its dependencies: it pins cloudpickle<3, which the joblib launcher's joblib refuses.
+# The tests also run collector=ray and the Ray launcher on a local Ray instance, and env.backend=warp
+# on warp's CPU device. The Ray plugin goes in without its dependencies: it pins cloudpickle<3,
+# which the joblib launcher's joblib refuses.
 $(TEST_STAMP): $(STAMP)
-	$(BIN)/pip install --quiet -e '.[ray]'
+	$(BIN)/pip install --quiet -e '.[ray,warp]'
 	$(BIN)/pip install --quiet --no-deps hydra-ray-launcher==1.2.2
 	touch $(TEST_STAMP)
 

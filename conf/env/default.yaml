@@ -1,5 +1,6 @@
 # The batched simulation (footsteps/envs/config.py: EnvConfig).
 num_envs: 64
+backend: mujoco         # mujoco (CPU threads) | warp (MuJoCo Warp, on the run's device)
 physics_timestep: 0.005
 control_timestep: 0.03
 num_threads: 0          # 0: one physics thread per core

@@ -19,6 +19,7 @@ from footsteps.task.planner import PlannerConfig
 from footsteps.task.targets import TargetConfig
 
 ACTION_BOUNDS_MODES = ("clip", "error")
+PHYSICS_BACKENDS = ("mujoco", "warp")
 
 
 @dataclass
@@ -41,6 +42,7 @@ class TerminationConfig:
 @dataclass
 class EnvConfig:
     num_envs: int = 64
+    backend: str = "mujoco"  # mujoco (CPU threads) | warp (MuJoCo Warp on the run's `device`)
     physics_timestep: float = 0.005
     control_timestep: float = 0.03  # MoCapAct's decoders were trained at 0.03 s
     num_threads: int = 0  # physics threads; 0: one per core
@@ -56,6 +58,8 @@ class EnvConfig:
     def __post_init__(self):
         if self.num_envs < 1:
             raise ValueError(f"env.num_envs must be >= 1 (got {self.num_envs})")
+        if self.backend not in PHYSICS_BACKENDS:
+            raise ValueError(f"env.backend must be one of {PHYSICS_BACKENDS} (got {self.backend!r})")
         if self.action_bounds not in ACTION_BOUNDS_MODES:
             raise ValueError(
                 f"env.action_bounds must be one of {ACTION_BOUNDS_MODES} (got {self.action_bounds!r})"

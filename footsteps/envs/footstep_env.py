@@ -27,7 +27,7 @@ from footsteps.envs.render import FollowCamera, RenderOptions
 from footsteps.envs.task_state import JOINTS_TORQUE, task_state_spec
 from footsteps.geometry import quat_conj, quat_mul, quat_yaw, to_root_frame, yaw_quat
 from footsteps.rewards import RewardTermSet
-from footsteps.sim.batch import PhysicsBatch
+from footsteps.sim.backend import make_physics_batch
 from footsteps.sim.model import HumanoidModel, build_humanoid_model
 from footsteps.sim.observations import body_linear_velocity, walker_observations
 from footsteps.sim.stand_pose import load_stand_pose
@@ -74,7 +74,7 @@ class FootstepEnv(EnvBase):
         self.starts = EpisodeStarts(self.hm, self.stand, self.task, self.cfg.randomization, self.clock)
         self.dwell_steps = seconds_to_steps(self.task.targets.dwell_time, self.cfg.control_timestep)
         self._upright_inv = quat_conj(self.stand.root_quat)
-        self.physics = PhysicsBatch(self.hm, n, self.cfg.num_threads or None)
+        self.physics = make_physics_batch(self.hm, self.cfg, self.device)
         self._sole_offset = self._stand_sole_offset()
         self._gear = self.hm.model.actuator_gear[:, 0].copy()  # joint torque = gear * actuator force
         self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators)
@@ -249,10 +249,9 @@ class FootstepEnv(EnvBase):
             return
         ep, hm = self.episode, self.hm
         t1, t2 = current_targets(ep.footsteps[ids], ep.index[ids])
-        for i, a, b in zip(ids, t1, t2):
-            data = self.physics.datas[i]
-            data.mocap_pos[hm.marker_mocap] = [a[:3], b[:3]]
-            data.mocap_quat[hm.marker_mocap] = yaw_quat(np.array([a[3], b[3]]))
+        pos = np.stack([t1[:, :3], t2[:, :3]], axis=1)
+        quat = yaw_quat(np.stack([t1[:, 3], t2[:, 3]], axis=1))
+        self.physics.set_mocap(ids, hm.marker_mocap, pos, quat)
 
     def _sole_points(self) -> np.ndarray:
         feet = self.physics.arrays.xpos[:, self.hm.foot_bodies].copy()

@@ -180,8 +180,8 @@ class PhysicsBatch:
             data.mocap_quat[:] = state.mocap_quat
             mujoco.mj_forward(self.model, data)
 
-    def set_markers(self, mocap_ids: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
-        """Move mocap bodies (target markers) of every env: pos [N, k, 3], quat [N, k, 4]."""
-        for data, p, q in zip(self.datas, pos, quat):
-            data.mocap_pos[mocap_ids] = p
-            data.mocap_quat[mocap_ids] = q
+    def set_mocap(self, ids: np.ndarray, mocap_ids: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
+        """Move mocap bodies `mocap_ids` of envs `ids`: pos [len(ids), k, 3], quat [.., k, 4]."""
+        for i, p, q in zip(ids, pos, quat):
+            self.datas[i].mocap_pos[mocap_ids] = p
+            self.datas[i].mocap_quat[mocap_ids] = q

@@ -1,0 +1,29 @@
+"""Which physics steps the env's batch: MuJoCo on CPU threads, or MuJoCo Warp on `device`."""
+
+from __future__ import annotations
+
+import torch
+
+from footsteps.sim.model import HumanoidModel
+
+
+def make_physics_batch(hm: HumanoidModel, cfg, device: str | torch.device):
+    """PhysicsBatch (env.backend=mujoco) or WarpPhysicsBatch (env.backend=warp) for EnvConfig `cfg`.
+
+    The warp batch runs on the env's device; warp is imported only when it is chosen.
+    """
+    if str(device).startswith("cuda") and not torch.cuda.is_available():
+        from footsteps.sim.warp_batch import WARP_INSTALL
+
+        raise RuntimeError(
+            f"device={device} but torch {torch.__version__} finds no CUDA GPU: on a GPU machine "
+            f"replace the pinned CPU build of torch by a CUDA build and install the warp extra "
+            f"({WARP_INSTALL}), then use env.backend=warp; here, use device=cpu"
+        )
+    if cfg.backend == "warp":
+        from footsteps.sim.warp_batch import WarpPhysicsBatch
+
+        return WarpPhysicsBatch(hm, cfg.num_envs, device)
+    from footsteps.sim.batch import PhysicsBatch
+
+    return PhysicsBatch(hm, cfg.num_envs, cfg.num_threads or None)
