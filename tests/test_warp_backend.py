@@ -207,3 +207,17 @@ def test_smoke_training_on_warp_trains_and_resumes(warp_env, tmp_path):
     rows = read_metrics(tmp_path)
     assert [float(r["step"]) for r in first] == [32]
     assert [float(r["step"]) for r in rows] == [32, 64]  # continued, not started again
+
+
+def test_gpu_throughput_benchmark_runs_tiny_on_the_cpu_device(warp_env):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("gpu_throughput", ROOT / "benchmarks" / "gpu_throughput.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rows = {name: value for name, value, _ in bench.main(["--tiny", "--device", "cpu"])}
+    expected = {"env warp 2", "physics-only 2", "env mujoco 2 (CPU baseline)"} | {
+        f"ppo {arch} {backend} 2 envs" for arch in ("simple", "locomotion") for backend in ("warp", "mujoco")
+    }
+    assert set(rows) == expected
+    assert all(value > 0 and math.isfinite(value) for value in rows.values())

@@ -37,8 +37,10 @@ MAX_VALUE = 1e10  # MuJoCo's mjMAXVAL: a larger qacc/qvel counts as diverged (mj
 def import_warp():
     """warp and mujoco_warp, or an error that says how to install them."""
     try:
-        import mujoco_warp as mjw
         import warp as wp
+
+        wp.config.log_level = wp.LOG_WARNING  # no banner, no per-module compile lines
+        import mujoco_warp as mjw
     except ImportError as err:
         raise RuntimeError(
             f"env.backend=warp needs MuJoCo Warp, which is not installed ({err}); install the "
@@ -73,8 +75,11 @@ class WarpPhysicsBatch:
     ):
         wp, mjw = import_warp()
         self._wp, self._mjw = wp, mjw
-        wp.config.quiet = True
         wp.init()
+        log.info(
+            "MuJoCo Warp: %d worlds on %s; its first run compiles the kernels (minutes on 2 cores), "
+            "cached in %s", num_envs, device, wp.config.kernel_cache_dir,
+        )
         self.hm = hm
         self.device = warp_device(wp, device)
         self.torch_device = torch.device("cpu" if self.device.is_cpu else f"cuda:{self.device.ordinal}")
