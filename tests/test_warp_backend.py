@@ -107,9 +107,12 @@ def test_subset_reset_leaves_the_others_untouched(warp_env):
 
 def test_boxes_and_markers_sit_where_each_plan_says(warp_env):
     env, hm = warp_env, warp_env.hm
-    env.curriculum_frames = int(StairsCurriculum().end_frames) + 1  # stairs in every plan
+    cpu_env = FootstepEnv(EnvConfig(num_envs=NUM_ENVS), task=TASK, seed=SEED + 1)
+    env.set_seed(SEED + 1)
+    for e in (env, cpu_env):
+        e.curriculum_frames = int(StairsCurriculum().end_frames) + 1  # stairs in every plan
     try:
-        td = env.reset()
+        td, cpu_td = env.reset(), cpu_env.reset()
         ep, t = env.episode, env.physics.tensors
         pos = t["mocap_pos"].double().numpy()
         quat = t["mocap_quat"].double().numpy()
@@ -139,14 +142,20 @@ def test_boxes_and_markers_sit_where_each_plan_says(warp_env):
             markers = pos[i, hm.marker_mocap]
             np.testing.assert_allclose(markers, np.stack([t1[i, :3], t2[i, :3]]), atol=1e-5)
         assert not np.allclose(pos[0, hm.box_mocap], pos[1, hm.box_mocap])  # a plan per world
-        # Each walker stands on its own world's stairs: its feet touch footstep 0's ground.
+        # Each walker stands on its own world's stairs, as on the CPU backend: the same contacts.
         rng = np.random.default_rng(2)
         for _ in range(3):
-            td["action"] = hold_action(env, rng)
-            td = env.step(td)["next"]
-        np.testing.assert_allclose(env.physics.contacts.ground_z, ep.footsteps[:, 0, 2], atol=0.01)
+            action = hold_action(cpu_env, rng)
+            td = env.step(td.set("action", action))["next"]
+            cpu_td = cpu_env.step(cpu_td.set("action", action))["next"]
+        ground_z = env.physics.contacts.ground_z
+        assert np.isfinite(ground_z).all()
+        np.testing.assert_allclose(ground_z, cpu_env.physics.contacts.ground_z, atol=1e-3)
+        np.testing.assert_array_equal(env.physics.contacts.self_collision,
+                                      cpu_env.physics.contacts.self_collision)
     finally:
         env.curriculum_frames = 0
+        cpu_env.close()
 
 
 def test_a_diverged_world_is_ended_counted_and_reset(warp_env):
