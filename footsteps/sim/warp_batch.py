@@ -96,6 +96,7 @@ class WarpPhysicsBatch:
                 hm.model, nworld=num_envs, nconmax=contacts_per_world, njmax=constraints_per_world
             )
         self._num_envs = num_envs
+        self._constraints_per_world = constraints_per_world
         self.tensors = self._views()
         self.arrays = SimArrays.empty(hm, num_envs)
         self.contacts = ContactSummary(num_envs)
@@ -104,7 +105,8 @@ class WarpPhysicsBatch:
         foot = torch.as_tensor(hm.foot_geom_side >= 0)
         walker, ground = torch.as_tensor(hm.walker_geom), torch.as_tensor(hm.ground_geom)
         self._self_pair = (walker[:, None] & walker[None, :]).to(dev)
-        self._foot_ground_pair = ((foot[:, None] & ground[None, :]) | (ground[:, None] & foot[None, :])).to(dev)
+        foot_ground = (foot[:, None] & ground[None, :]) | (ground[:, None] & foot[None, :])
+        self._foot_ground_pair = foot_ground.to(dev)
         self._host = mujoco.MjData(hm.model)  # one world copied out (rendering, kinematics)
         self.datas = HostWorlds(self)
         self._graph = None
@@ -120,8 +122,8 @@ class WarpPhysicsBatch:
             "xmat": to(d.xmat).reshape(n, -1, 9), "cvel": to(d.cvel),
             "subtree_com": to(d.subtree_com), "actuator_force": to(d.actuator_force),
             "mocap_pos": to(d.mocap_pos), "mocap_quat": to(d.mocap_quat),
-            "nacon": to(d.nacon), "contact_geom": to(c.geom), "contact_pos": to(c.pos),
-            "contact_world": to(c.worldid),
+            "nacon": to(d.nacon), "nefc": to(d.nefc), "contact_geom": to(c.geom),
+            "contact_pos": to(c.pos), "contact_world": to(c.worldid),
         }
 
     @property
@@ -187,6 +189,12 @@ class WarpPhysicsBatch:
             )
             self._overflow_logged = True
         count = min(count, capacity)
+        if not self._overflow_logged and int(t["nefc"].max()) > self._constraints_per_world:
+            log.warning(
+                "a MuJoCo Warp world has %d constraint rows, room for %d: the rest were dropped "
+                "(raise constraints_per_world)", int(t["nefc"].max()), self._constraints_per_world,
+            )
+            self._overflow_logged = True
         geom, world = t["contact_geom"][:count].long(), t["contact_world"][:count].long()
         z = t["contact_pos"][:count, 2]
         foot_ground = self._foot_ground_pair[geom[:, 0], geom[:, 1]]
