@@ -36,7 +36,7 @@ from footsteps.training.checkpoint import (
     save_checkpoint,
 )
 from footsteps.training.run_lock import LOCK_NAME, RunFolderBusyError, RunLock
-from wandb_records import history, offline_runs
+from wandb_records import history, offline_runs, wait_for_step
 
 ROOT = Path(__file__).resolve().parents[1]
 FPB = 64  # frames per batch: 2 envs x 32 steps
@@ -367,8 +367,10 @@ def test_history_is_cut_back_to_the_checkpoint_on_resume(tmp_path):
     steps = [int(r["step"]) for r in csv.DictReader(open(run / "metrics.csv"))]
     assert steps == [FPB, 2 * FPB, 3 * FPB, 4 * FPB]
 
+    wait_for_step(run / "wandb", 4 * FPB)
     files = offline_runs(run / "wandb")
-    assert len(files) == 2 and len({f.parent.name.rsplit("-", 1)[1] for f in files}) == 1, files
+    # two attempts, one run id (two offline folders, unless both started within one second)
+    assert 1 <= len(files) <= 2 and len({f.parent.name.rsplit("-", 1)[1] for f in files}) == 1, files
     logged = [step for f in files for step, _ in history(f)]
     assert logged == sorted(set(logged)) and logged[-1] == 4 * FPB, logged
 
@@ -480,6 +482,7 @@ def test_evaluation_is_logged_at_the_runs_frames(trained, tmp_path):
     evaluate_run(EvaluateConfig(run=str(trained), modes=["standing"], episodes=1, max_steps=5, video=False,
                                 wandb=True, out_dir=str(tmp_path / "eval")))
     frames = load_checkpoint(checkpoint_path(trained))["frames"]
+    wait_for_step(tmp_path / "eval", frames)
     rows = [row for f in offline_runs(tmp_path / "eval") for row in history(f)]
     assert rows and all(step == frames for step, _ in rows), rows
     assert any(any(k.startswith("eval/") for k in keys) for _, keys in rows)

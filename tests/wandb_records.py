@@ -25,6 +25,8 @@ def records(path: str | Path):
             continue
         length = int.from_bytes(data[pos + 4:pos + 6], "little")
         kind = data[pos + 6]
+        if pos + HEADER + length > len(data):
+            return  # a record still being written by wandb's core process
         buf += data[pos + HEADER:pos + HEADER + length]
         pos += HEADER + length
         if kind in (1, 4):  # FULL, LAST
@@ -47,3 +49,14 @@ def history(path: str | Path) -> list[tuple[int, set[str]]]:
 def offline_runs(folder: str | Path) -> list[Path]:
     """The run-<id>.wandb files under `folder`, oldest first."""
     return sorted(Path(folder).rglob("offline-run-*/run-*.wandb"), key=lambda p: p.parent.name)
+
+
+def wait_for_step(folder: str | Path, step: int, timeout: float = 60.0) -> None:
+    """wandb's core process may still be flushing an offline run after finish(): wait for `step`."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if any(s == step for f in offline_runs(folder) for s, _ in history(f)):
+            return
+        time.sleep(0.5)
