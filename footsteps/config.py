@@ -42,6 +42,11 @@ class ArchConfig:
     name: str = MISSING  # simple | locomotion | general (each also sets `decoder`)
     init_std: float = MISSING  # initial action std of the policy
     action_bound: float = MISSING  # the policy's action box, +-
+    # arch=simple: joint target = offset + scale * action (legged_gym's default-pose convention).
+    # offset zero: mid-range targets (scale 1: the thesis's parametrization); stand: the stand
+    # pose's targets, so the initial mean action holds the stand pose.
+    action_offset: str = MISSING  # zero | stand
+    action_scale: float = MISSING
 
 
 @dataclass

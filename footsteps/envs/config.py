@@ -34,8 +34,14 @@ class RandomizationConfig:
 
 @dataclass
 class TerminationConfig:
+    """When an episode ends. Thesis section 8.1: with `self_collision: false` only the root-to-feet
+    height ends an episode (the variant the authors used to speed up early learning)."""
+
     min_root_height: float = 0.60  # root above the lowest foot-ground contact, m
     self_collision: bool = True
+    # Self-collision ends episodes only once this many frames have been collected (a schedule:
+    # height-only termination first, the thesis's full rule after).
+    self_collision_after_frames: int = 0
     max_steps: int = 800  # truncation
 
 
@@ -66,6 +72,8 @@ class EnvConfig:
             )
         if self.termination.max_steps < 1:
             raise ValueError("env.termination.max_steps must be >= 1")
+        if self.termination.self_collision_after_frames < 0:
+            raise ValueError("env.termination.self_collision_after_frames must be >= 0")
 
 
 @dataclass

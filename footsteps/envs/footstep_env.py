@@ -39,6 +39,9 @@ from footsteps.task.targets import advance_targets, current_targets, seconds_to_
 
 log = logging.getLogger(__name__)
 
+# What ended an episode, published each step under ("termination", cause); more than one may hold.
+TERMINATION_CAUSES = ("height", "self_collision", "diverged")
+
 
 class FootstepEnv(EnvBase):
     """`num_envs` CMU humanoids following footstep plans, stepped as one batch."""
@@ -117,6 +120,10 @@ class FootstepEnv(EnvBase):
         obs["footsteps"] = Unbounded((n, 8), dtype=torch.float32, device=self.device)
         obs["step_count"] = Unbounded((n, 1), dtype=torch.int64, device=self.device)
         obs["footsteps_reached"] = Unbounded((n, 1), dtype=torch.int64, device=self.device)
+        cause = lambda: Categorical(2, (n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
+        obs["termination"] = Composite(
+            {name: cause() for name in TERMINATION_CAUSES}, shape=(n,), device=self.device
+        )
         obs[JOINTS_TORQUE] = Unbounded((n, self.hm.num_actuators), dtype=torch.float32, device=self.device)
         obs["task"] = task_state_spec(n, self.task.planner.num_steps, self.clock.period, self.device)
         self.observation_spec = Composite(obs, shape=(n,), device=self.device)
@@ -206,9 +213,8 @@ class FootstepEnv(EnvBase):
         root_z = arrays.xpos[:, self.hm.root_body, 2]
         diverged = self.physics.diverged.copy()
         fallen = root_z - ep.ground_z < term_cfg.min_root_height
-        terminated = fallen | diverged
-        if term_cfg.self_collision:
-            terminated |= contacts.self_collision
+        collided = contacts.self_collision & self.self_collision_terminates
+        terminated = fallen | diverged | collided
         truncated = (ep.step_count >= term_cfg.max_steps) & ~terminated
         if diverged.any():
             self.diverged_count += int(diverged.sum())
@@ -216,7 +222,17 @@ class FootstepEnv(EnvBase):
                 "%d simulation(s) diverged (MuJoCo warning or non-finite state); ending their "
                 "episodes as terminated (%d so far)", int(diverged.sum()), self.diverged_count,
             )
-        return self._output(obs, task, terms, terminated, truncated)
+        causes = {"height": fallen, "self_collision": collided, "diverged": diverged}
+        return self._output(obs, task, terms, terminated, truncated, causes)
+
+    @property
+    def self_collision_terminates(self) -> bool:
+        term = self.cfg.termination
+        return term.self_collision and self.curriculum_frames >= term.self_collision_after_frames
+
+    def stand_targets(self) -> np.ndarray:
+        """The normalized joint targets [56] that hold the stand pose (arch.action_offset=stand)."""
+        return self.starts.initial_activation(self.stand.joints)[self.hm.act_adr]
 
     # -- helpers ----------------------------------------------------------------------------
 
@@ -325,7 +341,7 @@ class FootstepEnv(EnvBase):
         }
         return obs, TensorDict(tensors, batch_size=[self.cfg.num_envs])
 
-    def _output(self, obs, task: TensorDict, terms, terminated, truncated) -> TensorDict:
+    def _output(self, obs, task: TensorDict, terms, terminated, truncated, causes=None) -> TensorDict:
         n, dev = self.cfg.num_envs, self.device
         out = {k: torch.as_tensor(v, dtype=torch.float32, device=dev) for k, v in obs.items()}
         ep = self.episode
@@ -340,6 +356,14 @@ class FootstepEnv(EnvBase):
         }
         flags["done"] = flags["terminated"] | flags["truncated"]
         out.update(flags)
+        no_cause = np.zeros(n, dtype=bool)
+        out["termination"] = TensorDict(
+            {
+                name: torch.as_tensor(no_cause if causes is None else causes[name], device=dev).reshape(n, 1)
+                for name in TERMINATION_CAUSES
+            },
+            batch_size=[n], device=dev,
+        )
         if terms is not None:
             out["reward_terms"] = TensorDict(
                 {k: v.reshape(n, 1).to(dev) for k, v in terms.items()}, batch_size=[n], device=dev

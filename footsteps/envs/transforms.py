@@ -49,3 +49,27 @@ class WeightedRewardSum(Transform):
             (*reward_spec.shape, 1), dtype=torch.float32, device=reward_spec.device
         )
         return reward_spec
+
+
+class JointTargetAffine(Transform):
+    """Env joint targets = clip(offset + scale * policy action, -1, 1), legged_gym's convention.
+
+    With the stand pose's targets as the offset, the policy's initial mean action (0) holds the
+    stand pose instead of mid-range targets (arch.action_offset=stand). Like the decoder, it
+    rewrites the action only on its way into the base env: the collected tensordict keeps the
+    policy's own action, which PPO's log-probabilities need. The policy's action box is unchanged.
+    """
+
+    def __init__(self, offset: torch.Tensor, scale: float, action_key: str = "action"):
+        super().__init__(in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key])
+        if scale <= 0:
+            raise ValueError(f"arch.action_scale must be > 0 (got {scale})")
+        self.register_buffer("offset", torch.as_tensor(offset, dtype=torch.float32))
+        self.scale = float(scale)
+
+    def _inv_apply_transform(self, action: torch.Tensor) -> torch.Tensor:
+        offset = self.offset.to(device=action.device, dtype=action.dtype)
+        return (offset + self.scale * action).clamp(-1.0, 1.0)
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase):
+        return tensordict_reset

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import logging
+import math
 import time
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from footsteps.training.checkpoint import (
     set_rng_state,
 )
 from footsteps.training.collectors import make_collector
+from footsteps.training.episode_stats import episode_stats
 from footsteps.training.metrics_logger import MetricsLogger
 from footsteps.training.resume_check import check_resume_config, with_current_defaults
 from footsteps.training.run_lock import RunLock
@@ -117,7 +119,8 @@ class Trainer:
 
     # -- loop -------------------------------------------------------------------------------
 
-    def train(self, stop) -> dict:
+    def train(self, stop, on_batch=None) -> dict:
+        """Train to algo.total_frames; `on_batch(metrics, batch)` after each update (benchmarks)."""
         cfg = self.cfg
         remaining = cfg.algo.total_frames - self.frames
         metrics: dict = {}
@@ -151,7 +154,7 @@ class Trainer:
             self.base_env.curriculum_frames = self.frames
             self.collector.update_policy_weights_()
             metrics = {
-                **episode_metrics(data),
+                **episode_metrics(data, cfg.env.termination.max_steps),
                 **losses,
                 "time/fps": data.numel() / (collect_time + update_time),
                 "time/collect_fps": data.numel() / collect_time,
@@ -159,8 +162,11 @@ class Trainer:
                 "time/update_s": update_time,
                 "train/stair_height": self.cfg.task.curriculum.height(self.frames),
                 "train/diverged": float(self.base_env.diverged_count),
+                "train/self_collision_terminates": float(self.base_env.self_collision_terminates),
             }
             self.logger.log(metrics, step=self.frames)
+            if on_batch is not None:
+                on_batch({"frames": self.frames, **metrics}, data)
             bar.update(data.numel())
             bar.set_postfix(fps=f"{metrics['time/fps']:.0f}", reward=f"{metrics.get('train/reward', 0):.3f}")
             if stop:
@@ -266,17 +272,13 @@ class Trainer:
             self.lock.release()
 
 
-def episode_metrics(data: TensorDictBase) -> dict:
-    """train/ metrics of one batch: per-step reward and terms, and the episodes that ended."""
+def episode_metrics(data: TensorDictBase, max_steps: int) -> dict:
+    """train/ metrics of one batch: per-step reward and terms, and its episodes (episode_stats:
+    the length counts the unfinished episodes; rates and termination causes are per ended one)."""
     nxt = data.get("next")
     metrics = {"train/reward": float(nxt.get("reward_raw").mean())}
     for name, value in nxt.get("reward_terms").items():
         metrics[f"train/reward_terms/{name}"] = float(value.mean())
-    done = nxt.get("done").squeeze(-1)
-    if done.any():
-        metrics["train/episode_length"] = float(nxt.get("step_count")[done].float().mean())
-        metrics["train/episode_reward"] = float(nxt.get("episode_reward")[done].mean())
-        metrics["train/footsteps_reached"] = float(nxt.get("footsteps_reached")[done].float().mean())
-        metrics["train/fall_rate"] = float(nxt.get("terminated").squeeze(-1)[done].float().mean())
-        metrics["train/episodes"] = int(done.sum())
+    stats = episode_stats(data, max_steps)
+    metrics.update({f"train/{k}": v for k, v in stats.items() if not math.isnan(v)})
     return metrics

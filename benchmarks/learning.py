@@ -1,0 +1,276 @@
+"""Does it learn? Train a recipe for a frame budget and record the learning curve of every batch.
+
+A recipe is an experiment overlay (conf/experiment/<name>.yaml: paper, fast, ...). Each run is
+the real training loop (footsteps.training.loop.Trainer) on one seed; after every update it
+records frames, wall seconds and the batch's episode numbers (footsteps.training.episode_stats:
+the mean episode length counts the episodes still running, so long ones are not hidden; fall,
+truncation and termination-cause rates over the episodes that ended; footsteps reached per ended
+episode; mean reward per step). learning.json (records, recipe, resolved config, machine,
+commit) is rewritten after every batch, so a run stopped early keeps its curve; learning.png
+holds the curves.
+
+    python benchmarks/learning.py --recipe fast --modes standing --frames 3000000 --seeds 0 1
+    python benchmarks/learning.py --compare paper,fast --modes standing --frames 3000000 --seeds 0 1
+    python benchmarks/learning.py --recipe fast --set algo.lr=3e-4 --frames 300000   # a probe
+
+It prints, per run, the first frame count at which the mean episode length reaches 100, 200 and
+400 steps and footsteps reached per episode reaches 2 and 5, and with --compare the ratio of
+each recipe's frames-to-threshold to the first recipe's, per seed (equal frames and seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+import warnings
+from datetime import datetime, timezone
+from pathlib import Path
+
+warnings.filterwarnings("ignore", message=".*DISPLAY.*")
+warnings.filterwarnings("ignore", category=DeprecationWarning)
+warnings.filterwarnings("ignore", category=FutureWarning)
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+LENGTH_THRESHOLDS = (100, 200, 400)
+FOOTSTEP_THRESHOLDS = (2, 5)
+MODES = ("standing", "forward", "backward", "lateral", "curved")
+# The thesis's batch: every recipe's curve is averaged over the same trailing frame window, so a
+# recipe with small batches does not cross a threshold earlier on batch-to-batch noise alone.
+WINDOW_FRAMES = 57_600
+LOSS_KEYS = {"action_std": "loss/action_std", "kl_early_stop": "loss/kl_early_stop"}
+
+
+def mode_overrides(modes: str | None) -> list[str]:
+    """`standing` or `standing:0.5,forward:0.5` -> a full task.planner.mode_probs override
+    (every mode named, so the recipe's own probabilities do not merge in)."""
+    if not modes:
+        return []
+    probs = dict.fromkeys(MODES, 0.0)
+    for part in modes.split(","):
+        name, _, weight = part.partition(":")
+        if name not in probs:
+            raise SystemExit(f"--modes: unknown mode {name!r}; choose from {MODES}")
+        probs[name] = float(weight or 1.0)
+    body = ",".join(f"{k}:{v}" for k, v in probs.items())
+    return [f"task.planner.mode_probs={{{body}}}"]
+
+
+def compose_config(recipe: str, arch: str, frames: int, seed: int, extra: list[str]):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from footsteps.config import register_configs
+
+    register_configs()
+    overrides = [
+        f"experiment={recipe}", f"arch={arch}", f"algo.total_frames={frames}", f"seed={seed}",
+        "logger=none", "logger.progress_bar=false", "resume=false", *extra,
+    ]
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return OmegaConf.to_object(compose("config", overrides=overrides)), overrides
+
+
+def frames_to(records: list[dict], key: str, threshold: float) -> int | None:
+    for r in records:
+        value = r.get(key)
+        if value is not None and not math.isnan(value) and value >= threshold:
+            return r["frames"]
+    return None
+
+
+def thresholds(records: list[dict]) -> dict[str, dict]:
+    out = {}
+    for key, levels in (("episode_length", LENGTH_THRESHOLDS), ("footsteps_reached", FOOTSTEP_THRESHOLDS)):
+        for level in levels:
+            frames = frames_to(records, key, level)
+            wall = next((r["wall_s"] for r in records if r["frames"] == frames), None)
+            out[f"{key}>={level}"] = {"frames": frames, "wall_s": wall}
+    return out
+
+
+def machine() -> dict:
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    return {"platform": platform.platform(), "python": platform.python_version(),
+            "cpus": os.cpu_count(), "processor": platform.processor(), "loadavg_start": load}
+
+
+def commit() -> str:
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                             check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True).stdout.strip()
+        return sha + ("-dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_update,
+            window: int = WINDOW_FRAMES) -> dict:
+    """Train one recipe on one seed; the run (appended to `runs` first) fills as it trains."""
+    from omegaconf import OmegaConf
+
+    from footsteps.train import StopRequest
+    from footsteps.training.episode_stats import EpisodeCounts
+    from footsteps.training.loop import Trainer
+
+    cfg, overrides = compose_config(recipe, arch, frames, seed, extra)
+    run = {"recipe": recipe, "arch": arch, "seed": seed, "overrides": overrides,
+           "config": OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True),
+           "records": [], "complete": False}
+    runs.append(run)
+    start = time.perf_counter()
+    max_steps = cfg.env.termination.max_steps
+    recent: list[EpisodeCounts] = []
+
+    def record(metrics: dict, batch) -> None:
+        counts = EpisodeCounts.from_batch(batch)
+        recent.append(counts)
+        while sum(c.frames for c in recent[1:]) >= window:
+            recent.pop(0)
+        merged = recent[0]
+        for later in recent[1:]:
+            merged = merged.merge(later)
+        row = {"frames": int(metrics["frames"]), "wall_s": time.perf_counter() - start,
+               "window_frames": merged.frames}
+        for name, value in merged.summary(max_steps).items():
+            row[name.replace("/", "_")] = None if math.isnan(value) else float(value)
+        row["batch_episode_length"] = counts.summary(max_steps)["episode_length"]
+        for name, key in LOSS_KEYS.items():
+            row[name] = float(metrics[key]) if key in metrics else None
+        run["records"].append(row)
+        on_update(run)
+
+    trainer = Trainer(cfg, run_dir)
+    try:
+        with StopRequest() as stop:
+            trainer.train(stop, on_batch=record)
+            run["complete"] = not stop and trainer.frames >= cfg.algo.total_frames - cfg.algo.frames_per_batch + 1
+    finally:
+        trainer.close()
+    run["thresholds"] = thresholds(run["records"])
+    on_update(run)
+    return run
+
+
+def plot(result: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = (("episode_length", "mean episode length [steps]"), ("fall_rate", "fall rate"),
+              ("footsteps_reached", "footsteps reached / episode"), ("reward", "mean reward / step"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4))
+    for run in result["runs"]:
+        rec = run["records"]
+        frames = [r["frames"] / 1e6 for r in rec]
+        for ax, (key, label) in zip(axes, panels):
+            ax.plot(frames, [_num(r.get(key)) for r in rec],
+                    label=f"{run['recipe']} s{run['seed']}")
+            ax.set_xlabel("frames [M]")
+            ax.set_title(label, fontsize=10)
+    for level in LENGTH_THRESHOLDS:
+        axes[0].axhline(level, color="0.8", lw=0.8, zorder=0)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"{result['arch']}, modes: {result['modes'] or 'recipe default'}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def print_thresholds(result: dict) -> None:
+    for run in result["runs"]:
+        last = run["records"][-1] if run["records"] else {"frames": 0, "wall_s": 0.0}
+        state = "complete" if run["complete"] else "STOPPED EARLY"
+        print(f"\n{run['recipe']} seed {run['seed']}: {last['frames']} frames in "
+              f"{last['wall_s']:.0f} s ({state})")
+        for name, hit in run.get("thresholds", thresholds(run["records"])).items():
+            where = "not reached" if hit["frames"] is None else f"{hit['frames']} frames, {hit['wall_s']:.0f} s"
+            print(f"  {name:24s} {where}")
+
+
+def print_ratios(result: dict, recipes: list[str]) -> None:
+    base = recipes[0]
+    print(f"\nframes-to-threshold relative to {base} (same seed, same frame budget):")
+    for recipe in recipes[1:]:
+        for seed in result["seeds"]:
+            a = next(r for r in result["runs"] if r["recipe"] == base and r["seed"] == seed)
+            b = next(r for r in result["runs"] if r["recipe"] == recipe and r["seed"] == seed)
+            for name in a["thresholds"]:
+                fa, fb = a["thresholds"][name]["frames"], b["thresholds"][name]["frames"]
+                if fb is None:
+                    text = f"{recipe} not reached"
+                elif fa is None:
+                    text = f"{recipe} {fb}, {base} not reached within {a['records'][-1]['frames']}"
+                else:
+                    text = f"{recipe}/{base} = {fb / fa:.3f} ({fb} / {fa})"
+                print(f"  seed {seed} {name:24s} {text}")
+
+
+def _num(value) -> float:
+    return math.nan if value is None else value
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--recipe", default="fast", help="experiment overlay to train")
+    group.add_argument("--compare", help="comma-separated recipes, run at equal frames and seeds")
+    parser.add_argument("--arch", default="simple")
+    parser.add_argument("--modes", default="standing",
+                        help="walking modes: standing | forward:0.5,standing:0.5 | '' for the recipe's")
+    parser.add_argument("--frames", type=int, default=3_000_000)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--set", dest="extra", action="append", default=[],
+                        help="a further Hydra override, for probes (repeatable)")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default runs/learning/<time>)")
+    args = parser.parse_args(argv)
+
+    recipes = args.compare.split(",") if args.compare else [args.recipe]
+    out = args.out or ROOT / "runs" / "learning" / datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+    out.mkdir(parents=True, exist_ok=True)
+    extra = mode_overrides(args.modes) + list(args.extra)
+    result = {"recipes": recipes, "arch": args.arch, "modes": args.modes, "frames": args.frames,
+              "seeds": args.seeds, "extra_overrides": list(args.extra), "machine": machine(),
+              "commit": commit(), "started": datetime.now(timezone.utc).isoformat(), "runs": []}
+    json_path, png_path = out / "learning.json", out / "learning.png"
+
+    def save(_run=None) -> None:
+        tmp = json_path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(result, indent=1))
+        os.replace(tmp, json_path)
+        rec = _run["records"][-1] if _run and _run["records"] else None
+        if rec is not None:
+            print(f"[{_run['recipe']} s{_run['seed']}] {rec['frames']:>9d} frames {rec['wall_s']:7.0f} s  "
+                  f"len {rec['episode_length']:6.1f} (batch {rec['batch_episode_length']:6.1f})  "
+                  f"fall {_num(rec.get('fall_rate')):.2f}  steps {_num(rec.get('footsteps_reached')):.2f}  "
+                  f"reward {rec['reward']:.3f}  std {_num(rec.get('action_std')):.3f}", flush=True)
+
+    print(f"learning benchmark: {recipes} x seeds {args.seeds}, {args.frames} frames, arch={args.arch}, "
+          f"modes={args.modes!r}, extra={args.extra}; load {result['machine']['loadavg_start']}; out {out}")
+    for seed in args.seeds:
+        for recipe in recipes:
+            run_one(recipe, args.arch, args.frames, seed, extra, out / f"{recipe}-s{seed}",
+                    result["runs"], save)
+            plot(result, png_path)
+    result["machine"]["loadavg_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
+    save()
+    print_thresholds(result)
+    if len(recipes) > 1:
+        print_ratios(result, recipes)
+    print(f"\nwrote {json_path} and {png_path}")
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,19 @@
+# @package _global_
+# The recipe that learns fastest per frame on a CPU budget (measured with benchmarks/learning.py;
+# docs/learning.md). It sets only what it changes from the thesis values of the config groups
+# (experiment=paper). For arch=simple; a decoder arch needs arch.action_offset=zero arch.action_scale=1.
+
+experiment: fast
+arch:
+  action_offset: stand   # a zero action holds the stand pose (legged_gym's default-pose offset)
+  action_scale: 0.5
+  init_std: 0.3
+algo:
+  frames_per_batch: 4096   # 64 steps of 64 envs: many small updates instead of few large ones
+  minibatch_size: 1024
+  epochs: 5
+  lr: 3.0e-4
+  hidden_sizes: [256, 256]
+env:
+  termination:
+    self_collision: false   # thesis section 8.1: only the root-to-feet height ends an episode
