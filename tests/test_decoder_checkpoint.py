@@ -132,6 +132,33 @@ def test_decoder_matches_hand_computation(tmp_path, layer_norm, activation, embe
     assert clipped.any() and not clipped.all()  # the [-1, 1] clamp is exercised
 
 
+def test_decoder_with_zero_variances(tmp_path):
+    """Real statistics hold zero variances (e.g. an observable that never changed in the data):
+    the decoder divides by sqrt(0 + 1e-8), exactly as MoCapAct, and stays finite."""
+    zero_keys = ("walker/sensors_touch", "walker/world_zaxis")
+
+    def zero(checkpoint):
+        obs_rms = checkpoint["hyper_parameters"]["features_extractor_kwargs"]["obs_rms"]
+        for key in zero_keys:
+            obs_rms[key].var = np.zeros_like(obs_rms[key].var)
+
+    path, raw = write_mocapact_checkpoint(tmp_path / "m.ckpt", edit=zero, embed_size=4)
+    decoder = MocapActDecoder.from_checkpoint(path)
+    proprio, z = random_inputs(4)
+    obs_rms = raw["hyper_parameters"]["features_extractor_kwargs"]["obs_rms"]
+    start = 0
+    for key, size in BASE_OBSERVABLES:
+        if key in zero_keys:  # within 1e-4 of the mean: (x - mean) / 1e-4 is of order 1
+            offsets = np.random.default_rng(2).normal(size=(64, size)) * 1e-4
+            proprio[:, start : start + size] = obs_rms[key].mean.astype(np.float64) + offsets
+            np.testing.assert_allclose(decoder.obs_inv_std[start : start + size].numpy(), 1e4, rtol=1e-6)
+        start += size
+    expected = reference_decoder(raw, proprio, z)
+    actual = decoder(torch.tensor(proprio, dtype=torch.float32), torch.tensor(z, dtype=torch.float32))
+    assert torch.isfinite(actual).all()
+    np.testing.assert_allclose(actual.numpy(), expected, atol=5e-4)
+
+
 def test_decoder_is_frozen(written):
     decoder = MocapActDecoder.from_checkpoint(written[0])
     assert not decoder.training

@@ -149,6 +149,14 @@ def test_deterministic_and_default_out_dir(runs, tmp_path):
     assert again["table_8_1"] == first["table_8_1"]
 
 
+def gl_renders() -> bool:
+    """Whether MuJoCo can render here with this MUJOCO_GL, tried in a fresh process."""
+    code = ("import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/>"
+            "</worldbody></mujoco>'); r = mujoco.Renderer(m, 8, 8); r.update_scene(mujoco.MjData(m)); r.render()")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120)
+    return done.returncode == 0
+
+
 def test_video_and_wandb(runs, tmp_path):
     run = shutil.copytree(runs["simple"], tmp_path / "run")
     (run / "wandb_run_id").write_text("evaltest01")  # as if trained with logger=wandb
@@ -158,6 +166,8 @@ def test_video_and_wandb(runs, tmp_path):
     result = evaluate_run(cfg)
     out = run / "eval"
     if result["video_message"]:  # no GL backend here: skipped with a message, nothing else lost
+        # ... but only where rendering really cannot work: where it does, a skip is a failure.
+        assert not gl_renders(), f"rendering works here, yet: {result['video_message']}"
         assert "video skipped" in result["video_message"] and not result["videos"]
     else:
         video = out / result["videos"]["forward"]
@@ -293,3 +303,24 @@ def test_mode_config_sets_every_mode_probability():
     assert cfg.task.curriculum.height(frames) == cfg.task.curriculum.max_height
     assert cfg.env.termination.max_steps == base.env.termination.max_steps
     assert base.task.planner.mode_probs["lateral"] == 0.3  # the run's config is not changed
+
+
+def test_joint_extremes_keeps_left_and_right_apart():
+    """Table 8.1 on traces whose left and right legs differ: a swapped leg mapping shows."""
+    from footsteps.evaluation.joints import joint_extremes
+    from footsteps.evaluation.rollout import JointIndex
+    from footsteps.sim.model import build_humanoid_model
+
+    joints = JointIndex.from_model(build_humanoid_model(num_step_boxes=0).model)
+    T = 5
+    torque, speed = np.zeros((T, 56)), np.zeros((T, 56))
+    expected = {}
+    for k, (label, joint) in enumerate(TABLE_JOINTS):
+        left, right = joints.names.index("l" + joint), joints.names.index("r" + joint)
+        torque[2, left], torque[3, right] = -(10 + k), 100 + k  # |max|, either sign
+        speed[1, left], speed[4, right] = 1 + k, -(20 + k)
+        expected[label] = (10 + k, 100 + k, 1 + k, 20 + k)
+    table = joint_extremes([make_trace(T=T, joint_torque=torque, joint_speed=speed)], joints)
+    for label, (tl, tr, sl, sr) in expected.items():
+        assert table["torque"]["Left"][label] == tl and table["torque"]["Right"][label] == tr
+        assert table["speed"]["Left"][label] == sl and table["speed"]["Right"][label] == sr

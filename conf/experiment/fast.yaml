@@ -7,11 +7,11 @@ experiment: fast
 arch:
   action_offset: stand   # a zero action holds the stand pose (legged_gym's default-pose offset)
   action_scale: 0.5
-  init_std: 0.3
+  init_std: 0.15
 algo:
   frames_per_batch: 4096   # 64 steps of 64 envs: many small updates instead of few large ones
-  minibatch_size: 1024
-  epochs: 5
+  minibatch_size: 512
+  epochs: 10
   lr: 3.0e-4
   hidden_sizes: [256, 256]
 env:
