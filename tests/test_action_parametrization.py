@@ -1,0 +1,67 @@
+"""arch.action_offset / arch.action_scale: joint target = offset + scale * action."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from footsteps.envs.config import EnvConfig, TaskConfig
+from footsteps.envs.factory import make_env
+from footsteps.task.planner import PlannerConfig
+
+STANDING = TaskConfig(planner=PlannerConfig(mode_probs={"standing": 1.0}))
+
+
+def rollout(env, actions, seed=4):
+    env.set_seed(seed)
+    td = env.reset()
+    heights, done_at = [], None
+    for t, action in enumerate(actions):
+        td["action"] = action
+        td = env.step(td)["next"]
+        heights.append(td["body_height"].clone())
+        if done_at is None and td["done"].any():
+            done_at = t
+    return torch.stack(heights), done_at
+
+
+def test_stand_offset_with_zero_actions_is_the_stand_pose_hold():
+    cfg = EnvConfig(num_envs=2, num_threads=1)
+    stand = make_env(cfg, STANDING, seed=4, action_offset="stand", action_scale=0.5)
+    plain = make_env(cfg, STANDING, seed=4)
+    try:
+        targets = torch.as_tensor(stand.base_env.stand_targets(), dtype=torch.float32).expand(2, 56)
+        steps = 15
+        held, _ = rollout(stand, [torch.zeros(2, 56)] * steps)
+        reference, _ = rollout(plain, [targets.clone()] * steps)
+        torch.testing.assert_close(held, reference, rtol=0, atol=0)  # the same simulation
+        # and a zero action without the offset is something else (mid-range targets)
+        mid, _ = rollout(plain, [torch.zeros(2, 56)] * steps)
+        assert (mid - reference).abs().max() > 1e-3
+        # scale: action a gives offset + 0.5 a, clipped to [-1, 1]
+        a = torch.linspace(-1, 1, 56).expand(2, 56)
+        moved, _ = rollout(stand, [a] * 3)
+        expected, _ = rollout(plain, [(targets + 0.5 * a).clamp(-1, 1)] * 3)
+        torch.testing.assert_close(moved, expected, rtol=0, atol=0)
+    finally:
+        stand.close()
+        plain.close()
+
+
+def test_stand_targets_hold_the_stand_pose_joint_angles():
+    env = make_env(EnvConfig(num_envs=1, num_threads=1), STANDING, seed=0, action_offset="stand")
+    try:
+        base = env.base_env
+        low, high = base.hm.joint_range.T
+        angles = low + (base.stand_targets() + 1) / 2 * (high - low)
+        np.testing.assert_allclose(angles, np.clip(base.stand.joints, low, high), atol=1e-9)
+    finally:
+        env.close()
+
+
+def test_bad_action_parametrization_is_a_clear_error():
+    with pytest.raises(ValueError, match="arch.action_offset must be one of"):
+        make_env(EnvConfig(num_envs=1), action_offset="default")
+    with pytest.raises(ValueError, match="arch.action_scale must be > 0"):
+        make_env(EnvConfig(num_envs=1, num_threads=1), action_offset="stand", action_scale=0.0)

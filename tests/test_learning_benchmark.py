@@ -1,0 +1,59 @@
+"""benchmarks/learning.py end to end at toy sizes: the file's contents, not the learning."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ["env.num_envs=4", "env.num_threads=1", "torch_threads=1", "algo.frames_per_batch=256",
+        "algo.minibatch_size=128", "algo.epochs=1", "env.termination.max_steps=40"]
+
+
+def load_benchmark():
+    spec = importlib.util.spec_from_file_location("learning_benchmark", ROOT / "benchmarks" / "learning.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_learning_benchmark_writes_records_config_and_plot(tmp_path, capsys):
+    bench = load_benchmark()
+    argv = ["--compare", "paper,fast", "--frames", "1024", "--seeds", "3", "--modes", "standing",
+            "--out", str(tmp_path)]
+    for override in TINY:
+        argv += ["--set", override]
+    bench.main(argv)
+    printed = capsys.readouterr().out
+    data = json.loads((tmp_path / "learning.json").read_text())
+    assert (tmp_path / "learning.png").stat().st_size > 0
+    assert data["recipes"] == ["paper", "fast"] and data["seeds"] == [3]
+    assert data["machine"]["cpus"] >= 1 and data["commit"]
+    assert [(r["recipe"], r["seed"]) for r in data["runs"]] == [("paper", 3), ("fast", 3)]
+    for run in data["runs"]:
+        assert run["complete"]
+        cfg = run["config"]
+        assert cfg["experiment"] == run["recipe"] and cfg["seed"] == 3
+        probs = cfg["task"]["planner"]["mode_probs"]
+        assert probs["standing"] == 1.0 and sum(probs.values()) == 1.0
+        assert cfg["algo"]["frames_per_batch"] == 256  # the resolved config, overrides applied
+        records = run["records"]
+        assert [r["frames"] for r in records] == [256, 512, 768, 1024]
+        walls = [r["wall_s"] for r in records]
+        assert walls == sorted(walls) and walls[0] > 0
+        for r in records:
+            assert 1 <= r["episode_length"] <= 40
+            for rate in ("fall_rate", "truncation_rate", "termination_height"):
+                assert r[rate] is None or 0 <= r[rate] <= 1
+            if r["fall_rate"] is not None:
+                assert math.isclose(r["fall_rate"] + r["truncation_rate"], 1.0)
+            assert r["footsteps_reached"] is not None and r["reward"] is not None
+        assert set(run["thresholds"]) == {"episode_length>=100", "episode_length>=200",
+                                          "episode_length>=400", "footsteps_reached>=2",
+                                          "footsteps_reached>=5"}
+        assert run["thresholds"]["episode_length>=100"]["frames"] is None  # capped at 40 steps
+    assert data["runs"][1]["config"]["arch"]["action_offset"] == "stand"
+    assert data["runs"][0]["config"]["arch"]["action_offset"] == "zero"
+    assert "frames-to-threshold relative to paper" in printed and "episode_length>=400" in printed

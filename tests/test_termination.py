@@ -1,0 +1,87 @@
+"""Termination variants and causes: height-only (thesis section 8.1), the self-collision
+schedule, the causes published per step, and the batch episode statistics built on them."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDict
+
+from footsteps.envs.config import EnvConfig, TerminationConfig
+from footsteps.envs.footstep_env import TERMINATION_CAUSES, FootstepEnv
+from footsteps.training.episode_stats import EpisodeCounts, episode_stats
+from test_footstep_env import _cross_legs, step_holding
+
+
+def _collide_env0(env, td):
+    env.reset()
+    _cross_legs(env, 0)
+    env.physics.arrays.gather(0, env.physics.datas[0])
+    return step_holding(env, td)
+
+
+def test_self_collision_termination_turns_on_after_n_frames():
+    term = TerminationConfig(self_collision=True, self_collision_after_frames=1000)
+    env = FootstepEnv(EnvConfig(num_envs=2, num_threads=1, termination=term), seed=0)
+    try:
+        td = env.reset()
+        assert not env.self_collision_terminates
+        td = _collide_env0(env, td)
+        assert env.physics.contacts.self_collision.tolist() == [True, False]
+        assert not td["terminated"].any()  # before the schedule: height only
+        assert not any(td["termination", c].any() for c in TERMINATION_CAUSES)
+        env.curriculum_frames = 1000
+        assert env.self_collision_terminates
+        td = _collide_env0(env, env.reset())
+        assert td["terminated"].flatten().tolist() == [True, False]
+        assert td["termination", "self_collision"].flatten().tolist() == [True, False]
+        assert not td["termination", "height"].any() and not td["termination", "diverged"].any()
+    finally:
+        env.close()
+
+
+def test_a_fall_is_a_height_termination():
+    term = TerminationConfig(min_root_height=5.0, self_collision=False)
+    env = FootstepEnv(EnvConfig(num_envs=2, num_threads=1, termination=term), seed=0)
+    try:
+        td = step_holding(env, env.reset())
+        assert td["termination", "height"].all() and td["terminated"].all()
+        assert not td["termination", "self_collision"].any()
+    finally:
+        env.close()
+
+
+def _batch(done_rows, truncated_rows, steps):
+    """A [2, T] batch whose envs end episodes where done_rows says, with step counts given."""
+    done = torch.tensor(done_rows, dtype=torch.bool).unsqueeze(-1)
+    truncated = torch.tensor(truncated_rows, dtype=torch.bool).unsqueeze(-1)
+    nxt = TensorDict({
+        "done": done, "terminated": done & ~truncated, "truncated": truncated,
+        "step_count": torch.tensor(steps).unsqueeze(-1),
+        "footsteps_reached": torch.ones(done.shape, dtype=torch.int64),
+        "reward": torch.full(done.shape, 0.5),
+        "termination": TensorDict({"height": done & ~truncated, "self_collision": torch.zeros_like(done),
+                                   "diverged": torch.zeros_like(done)}, batch_size=done.shape[:2]),
+    }, batch_size=done.shape[:2])
+    return TensorDict({"next": nxt}, batch_size=done.shape[:2])
+
+
+def test_episode_length_counts_the_unfinished_episodes():
+    # env 0 falls at steps 2 and 4 (lengths 2 and 2); env 1 runs all 4 steps of a long episode.
+    data = _batch([[0, 1, 0, 1], [0, 0, 0, 0]], [[0, 0, 0, 0], [0, 0, 0, 0]],
+                  [[1, 2, 1, 2], [301, 302, 303, 304]])
+    stats = episode_stats(data, max_steps=800)
+    assert stats["finished_length"] == 2.0  # what a finished-only mean reports
+    assert stats["episode_length"] == 8 / 2  # env-frames per ended episode
+    assert stats["running_length"] == 304.0
+    assert stats["fall_rate"] == 1.0 and stats["termination/height"] == 1.0
+    # No episode has ended yet (synchronized starts): the length so far, not max_steps.
+    start = _batch([[0, 0], [0, 0]], [[0, 0], [0, 0]], [[1, 2], [1, 2]])
+    assert episode_stats(start, max_steps=800)["episode_length"] == 2.0
+    assert "fall_rate" not in episode_stats(start, max_steps=800)
+    # Merged batches are the batches' sums: a truncation later makes a mixed rate.
+    later = _batch([[0, 0], [0, 1]], [[0, 0], [0, 1]], [[3, 4], [305, 306]])
+    merged = EpisodeCounts.from_batch(data).merge(EpisodeCounts.from_batch(later)).summary(800)
+    assert merged["episode_length"] == 12 / 3 and math.isclose(merged["fall_rate"], 2 / 3)
+    assert math.isclose(merged["truncation_rate"], 1 / 3) and merged["reward"] == 0.5
