@@ -41,3 +41,36 @@ def test_sampled_height_is_zero_before_the_ramp_and_keeps_the_random_stream():
 def test_invalid_curriculum_is_rejected(kwargs, field):
     with pytest.raises(ValueError, match=field):
         StairsCurriculum(**kwargs)
+
+
+def test_mode_curriculum_switches_the_walking_modes_of_new_episodes():
+    from footsteps.envs.config import EnvConfig, TaskConfig
+    from footsteps.envs.footstep_env import FootstepEnv
+    from footsteps.task.curriculum import ModeCurriculum
+    from footsteps.task.planner import PLAN_MODES
+
+    schedule = ModeCurriculum(stages=[{"frames": 100, "mode_probs": {"standing": 1.0}},
+                                      {"frames": 1000, "mode_probs": {"forward": 1.0}}])
+    task = TaskConfig(mode_curriculum=schedule)
+    task.planner.mode_probs = {"backward": 1.0, **{m: 0.0 for m in ("standing", "forward", "lateral", "curved")}}
+    env = FootstepEnv(EnvConfig(num_envs=4, num_threads=1), task=task, seed=0)
+    try:
+        seen = {}
+        for frames in (0, 100, 999, 1000, 10**9):
+            env.curriculum_frames = frames
+            env.reset()
+            seen[frames] = {PLAN_MODES[m] for m in env.episode.mode}
+        assert seen[0] == {"backward"}  # before the first stage: the planner's own
+        assert seen[100] == seen[999] == {"standing"}
+        assert seen[1000] == {"forward"} and seen[10**9] <= {"forward", "stairs"}  # stairs by then
+    finally:
+        env.close()
+
+
+def test_mode_curriculum_errors():
+    from footsteps.task.curriculum import ModeCurriculum
+
+    with pytest.raises(ValueError, match="increasing frames"):
+        ModeCurriculum(stages=[{"frames": 10, "mode_probs": {"standing": 1}}, {"frames": 5, "mode_probs": {"forward": 1}}])
+    with pytest.raises(ValueError, match="unknown modes"):
+        ModeCurriculum(stages=[{"frames": 0, "mode_probs": {"jumping": 1}}])

@@ -21,3 +21,5 @@ curriculum:           # thesis section 5.6
   start_frames: 30000000
   end_frames: 80000000
   max_height: 0.1
+mode_curriculum:      # mode_probs over training; no stages: planner.mode_probs throughout
+  stages: []          # e.g. [{frames: 0, mode_probs: {standing: 1}}, {frames: 2000000, mode_probs: {standing: 0.5, forward: 0.5}}]

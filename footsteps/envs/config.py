@@ -13,7 +13,7 @@ from typing import Any
 
 from footsteps.rewards import THESIS_WEIGHTS
 from footsteps.sim.model import WALKER_OBSERVABLES
-from footsteps.task.curriculum import StairsCurriculum
+from footsteps.task.curriculum import ModeCurriculum, StairsCurriculum
 from footsteps.task.phase import PhaseConfig
 from footsteps.task.planner import PlannerConfig
 from footsteps.task.targets import TargetConfig
@@ -82,6 +82,7 @@ class TaskConfig:
     phase: PhaseConfig = field(default_factory=PhaseConfig)
     targets: TargetConfig = field(default_factory=TargetConfig)
     curriculum: StairsCurriculum = field(default_factory=StairsCurriculum)
+    mode_curriculum: ModeCurriculum = field(default_factory=ModeCurriculum)
 
 
 @dataclass

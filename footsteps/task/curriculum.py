@@ -4,7 +4,7 @@ Flat plans first, so the policy learns to balance; then the stair height ramps u
 Stateless: the trainer owns the frame counter (environment steps so far) and passes it in.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -46,3 +46,39 @@ class StairsCurriculum:
         k = 2.0 * rng.integers(2) - 1.0  # Generator.choice costs 5x more per reset
         height = self.height(frames)
         return float(k * height) if height > 0 else 0.0
+
+
+@dataclass
+class ModeStage:
+    """From `frames` collected frames on, new plans draw their walking mode from `mode_probs`."""
+
+    frames: int = 0
+    mode_probs: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class ModeCurriculum:
+    """A schedule of the planner's mode probabilities over training, e.g. standing and forward
+    first, then every mode. No stages: task.planner.mode_probs throughout. Before the first
+    stage's frames, task.planner.mode_probs holds too."""
+
+    stages: list[ModeStage] = field(default_factory=list)
+
+    def __post_init__(self):
+        from footsteps.task.planner import PlannerConfig
+
+        stages = [s if isinstance(s, ModeStage) else ModeStage(**s) for s in self.stages]
+        frames = [s.frames for s in stages]
+        if frames != sorted(frames) or len(set(frames)) != len(frames):
+            raise ValueError(f"task.mode_curriculum.stages must have increasing frames (got {frames})")
+        for s in stages:
+            s.mode_probs = PlannerConfig(mode_probs=dict(s.mode_probs)).mode_probs  # validated
+        self.stages = stages
+
+    def stage_index(self, frames: float) -> int:
+        """The stage in force after `frames` frames; -1 before the first (the planner's own)."""
+        index = -1
+        for i, stage in enumerate(self.stages):
+            if frames >= stage.frames:
+                index = i
+        return index

@@ -10,6 +10,7 @@ changing them changes every seeded episode.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +40,12 @@ class EpisodeStarts:
 
     def __init__(self, hm: HumanoidModel, stand: StandPose, task, randomization, clock: PhaseClock):
         self.hm, self.stand, self.task, self.rand, self.clock = hm, stand, task, randomization, clock
+        # The planner of each mode-curriculum stage, built once; the last is the planner's own
+        # (stage index -1: before the first stage).
+        self._stage_planners = [
+            dataclasses.replace(task.planner, mode_probs=stage.mode_probs)
+            for stage in task.mode_curriculum.stages
+        ] + [task.planner]
 
     def sample(self, rng: np.random.Generator, curriculum_frames: float) -> EpisodeStart:
         rand = self.rand
@@ -46,7 +53,8 @@ class EpisodeStarts:
         # Phase 0 starts the right swing, so the left foot holds footstep 0.
         first_foot = LEFT if phase < self.clock.period // 2 else RIGHT
         stair_height = float(self.task.curriculum.sample_stair_height(rng, curriculum_frames))
-        plan = sample_plan(rng, self.task.planner, stair_height=stair_height, first_foot=first_foot)
+        planner = self._stage_planners[self.task.mode_curriculum.stage_index(curriculum_frames)]
+        plan = sample_plan(rng, planner, stair_height=stair_height, first_foot=first_foot)
         spawn_xy = rng.uniform(-rand.spawn_xy, rand.spawn_xy, size=2)
         spawn_yaw = rng.uniform(-rand.spawn_yaw, rand.spawn_yaw)
         joints = self.stand.joints * (
