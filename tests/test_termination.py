@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 import torch
 from tensordict import TensorDict
 
@@ -85,3 +87,29 @@ def test_episode_length_counts_the_unfinished_episodes():
     merged = EpisodeCounts.from_batch(data).merge(EpisodeCounts.from_batch(later)).summary(800)
     assert merged["episode_length"] == 12 / 3 and math.isclose(merged["fall_rate"], 2 / 3)
     assert math.isclose(merged["truncation_rate"], 1 / 3) and merged["reward"] == 0.5
+
+
+def test_self_collision_pair_set_by_tree_distance():
+    from footsteps.sim.batch import self_collision_pairs
+    from footsteps.sim.model import build_humanoid_model, tree_distance
+
+    hm = build_humanoid_model(num_step_boxes=0)
+    model = hm.model
+    body = {model.body(b).name.split("/")[-1]: b for b in range(model.nbody)}
+    assert tree_distance(model, body["lhipjoint"], body["root"]) == 1
+    assert tree_distance(model, body["lfemur"], body["root"]) == 2  # through lhipjoint
+    assert tree_distance(model, body["lfemur"], body["lowerback"]) == 3
+    assert tree_distance(model, body["lfemur"], body["rfemur"]) == 4
+    geoms = {name: np.flatnonzero(model.geom_bodyid == b) for name, b in body.items()}
+
+    def counts(table, a, b):
+        return bool(table[np.ix_(geoms[a], geoms[b])].any())
+
+    every, distal = self_collision_pairs(hm, 1), self_collision_pairs(hm, 4)
+    for a, b in (("thorax", "lhumerus"), ("lfemur", "lowerback"), ("lowerneck", "head")):
+        assert counts(every, a, b) and not counts(distal, a, b), (a, b)
+    for a, b in (("lfemur", "rfemur"), ("lfoot", "rfoot"), ("lfemur", "lhand")):
+        assert counts(every, a, b) and counts(distal, a, b), (a, b)
+    assert not distal[~hm.walker_geom].any()  # only walker geoms
+    np.testing.assert_array_equal(every, every.T)
+    np.testing.assert_array_equal(distal, distal.T)

@@ -42,6 +42,11 @@ class TerminationConfig:
     # Self-collision ends episodes only once this many frames have been collected (a schedule:
     # height-only termination first, the thesis's full rule after).
     self_collision_after_frames: int = 0
+    # Which walker body pairs count: those at least this many edges apart in the kinematic tree.
+    # 1: every pair MuJoCo collides (the thesis). 4 leaves out the neighbours whose capsules
+    # overlap at large joint angles without a fall (thigh-lower back, arm-thorax, neck-head:
+    # measured by benchmarks/self_collision_pairs.py, docs/learning.md) and keeps limb-limb ones.
+    self_collision_min_tree_distance: int = 1
     max_steps: int = 800  # truncation
 
 
@@ -72,6 +77,8 @@ class EnvConfig:
             )
         if self.termination.max_steps < 1:
             raise ValueError("env.termination.max_steps must be >= 1")
+        if self.termination.self_collision_min_tree_distance < 1:
+            raise ValueError("env.termination.self_collision_min_tree_distance must be >= 1")
         if self.termination.self_collision_after_frames < 0:
             raise ValueError("env.termination.self_collision_after_frames must be >= 0")
 

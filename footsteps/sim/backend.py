@@ -20,10 +20,18 @@ def make_physics_batch(hm: HumanoidModel, cfg, device: str | torch.device):
             f"replace the pinned CPU build of torch by a CUDA build and install the warp extra "
             f"({WARP_INSTALL}), then use env.backend=warp; here, use device=cpu"
         )
+    min_distance = cfg.termination.self_collision_min_tree_distance
     if cfg.backend == "warp":
         from footsteps.sim.warp_batch import WarpPhysicsBatch
+
+        if min_distance != 1:
+            raise ValueError(
+                "env.termination.self_collision_min_tree_distance other than 1 is not supported "
+                "with env.backend=warp yet; use env.backend=mujoco or leave it at 1"
+            )
 
         return WarpPhysicsBatch(hm, cfg.num_envs, device)
     from footsteps.sim.batch import PhysicsBatch
 
-    return PhysicsBatch(hm, cfg.num_envs, cfg.num_threads or None)
+    return PhysicsBatch(hm, cfg.num_envs, cfg.num_threads or None,
+                        self_collision_min_tree_distance=min_distance)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from footsteps.sim.model import HumanoidModel
+from footsteps.sim.model import HumanoidModel, tree_distance
 from footsteps.sim.observations import SimArrays
 
 _BAD_WARNINGS = np.array([
@@ -67,8 +67,25 @@ class ContactSummary:
         self.self_collision = np.zeros(n, dtype=bool)
 
 
+def self_collision_pairs(hm: HumanoidModel, min_tree_distance: int = 1) -> np.ndarray:
+    """[ngeom, ngeom] bool: walker geom pairs whose contact is a self-collision, those whose
+    bodies are at least `min_tree_distance` edges apart in the kinematic tree (1: every pair
+    MuJoCo collides, as it never collides a parent with its child)."""
+    pairs = np.outer(hm.walker_geom, hm.walker_geom)
+    if min_tree_distance > 1:
+        body = hm.model.geom_bodyid
+        bodies = np.unique(body[hm.walker_geom])
+        dist = np.zeros((hm.model.nbody, hm.model.nbody), dtype=np.int64)
+        for a in bodies:
+            for b in bodies:
+                dist[a, b] = tree_distance(hm.model, a, b)
+        pairs &= dist[body[:, None], body[None, :]] >= min_tree_distance
+    return pairs
+
+
 class PhysicsBatch:
-    def __init__(self, hm: HumanoidModel, num_envs: int, num_threads: int | None = None):
+    def __init__(self, hm: HumanoidModel, num_envs: int, num_threads: int | None = None,
+                 self_collision_min_tree_distance: int = 1):
         self.hm = hm
         self.model = hm.model
         self.datas = [mujoco.MjData(hm.model) for _ in range(num_envs)]
@@ -77,7 +94,7 @@ class PhysicsBatch:
         self.diverged = np.zeros(num_envs, dtype=bool)
         # Contact pairs as [ngeom, ngeom] tables, so a step's contacts are classified by indexing.
         foot = hm.foot_geom_side >= 0
-        self._self_pair = np.outer(hm.walker_geom, hm.walker_geom)
+        self._self_pair = self_collision_pairs(hm, self_collision_min_tree_distance)
         self._foot_ground_pair = np.outer(foot, hm.ground_geom) | np.outer(hm.ground_geom, foot)
         threads = num_threads or os.cpu_count() or 1
         threads = max(1, min(threads, num_envs))

@@ -209,3 +209,17 @@ def _index(physics, walker, arena, substeps, box_half) -> HumanoidModel:
         box_half_size=box_half,
         body_weight=mass * float(np.linalg.norm(model.opt.gravity)),
     )
+
+
+def tree_distance(model: mujoco.MjModel, body_a: int, body_b: int) -> int:
+    """Edges between two bodies in the kinematic tree (1: parent and child, 2: adjacent but one)."""
+    def ancestors(b):
+        chain = [b]
+        while b != 0:
+            b = int(model.body_parentid[b])
+            chain.append(b)
+        return chain
+
+    up_a, up_b = ancestors(body_a), ancestors(body_b)
+    common = next(b for b in up_a if b in up_b)
+    return up_a.index(common) + up_b.index(common)
