@@ -13,6 +13,9 @@ algo:
   minibatch_size: 512
   epochs: 10
   lr: 3.0e-4
+  # The KL early stop sums over the 56 action dims: at std 0.15 it stopped every update after a
+  # step or two (a probe: +22 steps of episode length in 49K frames); the ratio clip remains.
+  target_kl: null
   hidden_sizes: [256, 256]
 env:
   termination:
