@@ -64,6 +64,8 @@ class PPOConfig:
     gamma: float = MISSING
     entropy_coef: float = MISSING
     critic_coef: float = MISSING
+    # Mirror-symmetry loss weight (Yu et al. 2018; thesis section 8.2's proposed fix); 0: off.
+    mirror_coef: float = MISSING
     lr: float = MISSING
     normalize_observations: bool = MISSING
     normalize_rewards: bool = MISSING

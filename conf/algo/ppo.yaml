@@ -10,6 +10,7 @@ gae_lambda: 0.95
 gamma: 0.99
 entropy_coef: 0.0
 critic_coef: 0.5
+mirror_coef: 0.0       # mirror-symmetry loss weight (Yu et al. 2018, footsteps/ppo/mirror.py); 0: off
 lr: 1.0e-4
 normalize_observations: true
 normalize_rewards: true

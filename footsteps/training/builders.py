@@ -74,3 +74,18 @@ def make_loss(cfg: Config, actor, critic):
         normalize_advantage=True,
     )
     return loss, advantage, ReturnNormalizer(algo.gamma, enabled=algo.normalize_rewards)
+
+
+def make_mirror_loss(cfg: Config, env: TransformedEnv, actor):
+    """The symmetry loss of algo.mirror_coef > 0 (footsteps.ppo.mirror), else None."""
+    if cfg.algo.mirror_coef <= 0:
+        return None
+    from footsteps.decoders import LowLevelDecoder
+    from footsteps.ppo.mirror import MirrorLoss, MirrorMaps
+
+    base = env.base_env
+    transforms = getattr(env.transform, "transforms", [env.transform])
+    decoder = next((t for t in transforms if isinstance(t, LowLevelDecoder)), None)
+    head = actor.module[0].module  # GaussianHead: its net is the mean
+
+    return MirrorLoss(MirrorMaps(base.hm), base.cfg.observation_keys, head.net, decoder)

@@ -16,7 +16,7 @@ from tqdm import tqdm
 from footsteps.config import Config, upgrade_saved_config
 from footsteps.config_checks import check_config
 from footsteps.run_folder import config_file
-from footsteps.training.builders import make_env, make_loss, make_models
+from footsteps.training.builders import make_env, make_loss, make_mirror_loss, make_models
 from footsteps.training.checkpoint import (
     checkpoint_path,
     load_checkpoint,
@@ -62,6 +62,7 @@ class Trainer:
         try:
             self.actor, self.critic, self.obs_norm = make_models(cfg, self.env)
             self.loss, self.advantage, self.return_norm = make_loss(cfg, self.actor, self.critic)
+            self.mirror_loss = make_mirror_loss(cfg, self.env, self.actor)
             self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.algo.lr)
             self.frames = 0
             self.updates = 0
@@ -212,6 +213,10 @@ class Trainer:
                 loss = out["loss_objective"] + out["loss_critic"]
                 if "loss_entropy" in out.keys():
                     loss = loss + out["loss_entropy"]
+                if self.mirror_loss is not None:
+                    mirror = self.mirror_loss(batch)
+                    loss = loss + algo.mirror_coef * mirror
+                    stats["mirror"] = stats.get("mirror", 0.0) + float(mirror.detach())
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 grad_norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), algo.max_grad_norm)
