@@ -217,6 +217,23 @@ def print_ratios(result: dict, recipes: list[str]) -> None:
                 print(f"  seed {seed} {name:24s} {text}")
 
 
+def markdown_table(paths: list[Path]) -> str:
+    """Frames and wall time to each threshold, one row per run of the given learning.json files."""
+    names = [f"episode_length>={n}" for n in LENGTH_THRESHOLDS] + [f"footsteps_reached>={n}" for n in FOOTSTEP_THRESHOLDS]
+    lines = ["| recipe | seed | frames run | wall [s] | final length | " + " | ".join(names) + " |",
+             "|---" * (5 + len(names)) + "|"]
+    for path in paths:
+        for run in json.loads(Path(path).read_text())["runs"]:
+            rec = run["records"]
+            last = rec[-1] if rec else {"frames": 0, "wall_s": 0.0, "episode_length": math.nan}
+            hits = thresholds(rec)
+            cells = ["-" if hits[n]["frames"] is None else f"{hits[n]['frames']:,} ({hits[n]['wall_s']:.0f} s)" for n in names]
+            state = "" if run["complete"] else " (stopped)"
+            lines.append(f"| {run['recipe']} | {run['seed']} | {last['frames']:,}{state} | {last['wall_s']:.0f} | "
+                         f"{last['episode_length']:.1f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _num(value) -> float:
     return math.nan if value is None else value
 
@@ -234,7 +251,16 @@ def main(argv=None) -> dict:
     parser.add_argument("--set", dest="extra", action="append", default=[],
                         help="a further Hydra override, for probes (repeatable)")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default runs/learning/<time>)")
+    parser.add_argument("--table", type=Path, nargs="+", help="print the markdown table of these learning.json files and exit")
+    parser.add_argument("--plot", type=Path, help="with --table: also plot them all into this PNG")
     args = parser.parse_args(argv)
+    if args.table:
+        print(markdown_table(args.table))
+        if args.plot:
+            runs = [r for p in args.table for r in json.loads(Path(p).read_text())["runs"]]
+            first = json.loads(Path(args.table[0]).read_text())
+            plot({"runs": runs, "arch": first["arch"], "modes": first["modes"]}, args.plot)
+        return {}
 
     recipes = args.compare.split(",") if args.compare else [args.recipe]
     out = args.out or ROOT / "runs" / "learning" / datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
