@@ -119,7 +119,7 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
     """Train one recipe on one seed; the run (appended to `runs` first) fills as it trains."""
     from omegaconf import OmegaConf
 
-    from footsteps.train import StopRequest
+    from footsteps.training.stop import StopRequest
     from footsteps.training.episode_stats import EpisodeCounts
     from footsteps.training.loop import Trainer
 

@@ -61,11 +61,15 @@ _RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "algo.max_grad_norm": _POSITIVE,
     "algo.entropy_coef": _NON_NEGATIVE,
     "algo.critic_coef": _NON_NEGATIVE,
+    "algo.mirror_coef": _NON_NEGATIVE,
+    "arch.action_scale": _POSITIVE,
     "arch.init_std": _POSITIVE,
     "arch.action_bound": _POSITIVE,
     "env.num_envs": _POSITIVE_INT,
     "env.num_threads": _NON_NEGATIVE_INT,
     "env.termination.max_steps": _POSITIVE_INT,
+    "env.termination.self_collision_after_frames": _NON_NEGATIVE_INT,
+    "env.termination.self_collision_min_tree_distance": _POSITIVE_INT,
     "collector.num_workers": _POSITIVE_INT,
     "checkpoint_every": _POSITIVE_INT,
     "torch_threads": _NON_NEGATIVE_INT,
@@ -100,6 +104,12 @@ def config_problems(cfg: Any) -> list[str]:
     if not sizes or not all(_POSITIVE_INT[0](s) for s in sizes):
         problems.append(f"algo.hidden_sizes={sizes!r} is out of range: it must be a non-empty list "
                         "of layer widths, each an integer >= 1")
+
+    from footsteps.envs.factory import ACTION_OFFSETS
+
+    if not missing("arch.action_offset") and _select(cfg, "arch.action_offset") not in ACTION_OFFSETS:
+        problems.append(f"arch.action_offset={_select(cfg, 'arch.action_offset')!r} is not one of "
+                        f"{list(ACTION_OFFSETS)}")
 
     from footsteps.ppo.models import ACTIVATIONS
 

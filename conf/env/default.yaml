@@ -11,7 +11,9 @@ randomization:          # thesis Table 5.3
   spawn_yaw: 3.141592653589793
   joint_fraction: 0.02
   initial_phase: [0.0, 0.5]
-termination:
+termination:             # footsteps/envs/config.py: TerminationConfig
   min_root_height: 0.6
-  self_collision: true
+  self_collision: true    # false: thesis section 8.1's height-only variant
+  self_collision_after_frames: 0      # self-collision ends episodes only from this many frames on
+  self_collision_min_tree_distance: 1 # body pairs at least this far apart in the tree; 1: all
   max_steps: 800
