@@ -11,7 +11,6 @@ from footsteps.envs.config import EnvConfig, TaskConfig
 from footsteps.envs.footstep_env import FootstepEnv
 from footsteps.ppo.mirror import WORLD_MIRROR, MirrorLoss, MirrorMaps
 from footsteps.sim.model import WALKER_OBSERVABLES
-from footsteps.sim.observations import walker_observations
 from footsteps.task.phase import PhaseConfig
 from footsteps.task.planner import PlannerConfig
 
@@ -93,9 +92,7 @@ def mirror_env(env, maps, src: int, dst: int) -> None:
 
 
 def _observations(env):
-    obs = walker_observations(env.hm, env.physics.arrays)
-    obs.update(env._task_observations())
-    return obs
+    return env._observe()[0]  # walker and task observations of the current state
 
 
 def test_mirrored_rollout_keeps_mirrored_observations(env, maps):

@@ -82,10 +82,11 @@ def make_mirror_loss(cfg: Config, env: TransformedEnv, actor):
         return None
     from footsteps.decoders import LowLevelDecoder
     from footsteps.ppo.mirror import MirrorLoss, MirrorMaps
+    from footsteps.sim.model import build_humanoid_model
 
-    base = env.base_env
     transforms = getattr(env.transform, "transforms", [env.transform])
     decoder = next((t for t in transforms if isinstance(t, LowLevelDecoder)), None)
     head = actor.module[0].module  # GaussianHead: its net is the mean
-
-    return MirrorLoss(MirrorMaps(base.hm), base.cfg.observation_keys, head.net, decoder)
+    # The maps come from the walker alone: a model of its own, without the task's boxes.
+    maps = MirrorMaps(build_humanoid_model(num_step_boxes=0))
+    return MirrorLoss(maps, cfg.env.observation_keys, head.net, decoder)
