@@ -308,19 +308,19 @@ def test_mode_config_sets_every_mode_probability():
 def test_joint_extremes_keeps_left_and_right_apart():
     """Table 8.1 on traces whose left and right legs differ: a swapped leg mapping shows."""
     from footsteps.evaluation.joints import joint_extremes
-    from footsteps.evaluation.rollout import JointIndex
     from footsteps.sim.model import build_humanoid_model
 
-    joints = JointIndex.from_model(build_humanoid_model(num_step_boxes=0).model)
+    model = build_humanoid_model(num_step_boxes=0).model
+    names = [model.actuator(i).name.split("/")[-1] for i in range(model.nu)]
     T = 5
     torque, speed = np.zeros((T, 56)), np.zeros((T, 56))
     expected = {}
     for k, (label, joint) in enumerate(TABLE_JOINTS):
-        left, right = joints.names.index("l" + joint), joints.names.index("r" + joint)
+        left, right = names.index("l" + joint), names.index("r" + joint)
         torque[2, left], torque[3, right] = -(10 + k), 100 + k  # |max|, either sign
         speed[1, left], speed[4, right] = 1 + k, -(20 + k)
         expected[label] = (10 + k, 100 + k, 1 + k, 20 + k)
-    table = joint_extremes([make_trace(T=T, joint_torque=torque, joint_speed=speed)], joints)
+    table = joint_extremes([make_trace(T=T, joint_torque=torque, joint_speed=speed)], names)
     for label, (tl, tr, sl, sr) in expected.items():
         assert table["torque"]["Left"][label] == tl and table["torque"]["Right"][label] == tr
         assert table["speed"]["Left"][label] == sl and table["speed"]["Right"][label] == sr
