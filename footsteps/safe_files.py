@@ -19,6 +19,7 @@ from pathlib import Path
 __all__ = [
     "UnsafeFileError",
     "check_regular_file",
+    "python3_global",
     "python3_name",
     "refuse_torchscript",
     "refused_global",
@@ -34,12 +35,16 @@ _PUBLIC_MODULE = {"posix": "os", "nt": "os", "_io": "io", "_operator": "operator
                   "_functools": "functools", "_pickle": "pickle", "_codecs": "codecs"}
 
 
-def python3_name(module: str, name: str) -> str:
-    """`module.name` as Python 3 spells it: protocol-2 names mapped, C modules by their facade."""
+def python3_global(module: str, name: str) -> tuple[str, str]:
+    """A pickled global's Python 3 module and name (protocol-2 pickles say __builtin__.set)."""
     if (module, name) in _compat_pickle.NAME_MAPPING:
-        module, name = _compat_pickle.NAME_MAPPING[(module, name)]
-    elif module in _compat_pickle.IMPORT_MAPPING:
-        module = _compat_pickle.IMPORT_MAPPING[module]
+        return _compat_pickle.NAME_MAPPING[(module, name)]
+    return _compat_pickle.IMPORT_MAPPING.get(module, module), name
+
+
+def python3_name(module: str, name: str) -> str:
+    """`module.name` as a Python 3 user writes it: C modules by their facade (os, not posix)."""
+    module, name = python3_global(module, name)
     return f"{_PUBLIC_MODULE.get(module, module)}.{name}"
 
 

@@ -21,7 +21,6 @@ classes (``numpy.dtypes.Float64DType``) trip its ``BUILD`` check.
 
 from __future__ import annotations
 
-import _compat_pickle
 import builtins
 import codecs
 import collections
@@ -31,6 +30,8 @@ import types
 from typing import Any
 
 import torch
+
+from footsteps.safe_files import python3_global
 
 __all__ = [
     "PickledStandIn",
@@ -225,11 +226,7 @@ def _in_stand_in_namespace(module: str) -> bool:
 
 def find_allowed_global(module: str, name: str) -> Any:
     """Resolve a pickled global: allowlisted object, inert stand-in, or an error."""
-    # Protocol-2 pickles use Python 2 names (__builtin__.set, copy_reg._reconstructor).
-    if (module, name) in _compat_pickle.NAME_MAPPING:
-        module, name = _compat_pickle.NAME_MAPPING[(module, name)]
-    elif module in _compat_pickle.IMPORT_MAPPING:
-        module = _compat_pickle.IMPORT_MAPPING[module]
+    module, name = python3_global(module, name)  # protocol 2: __builtin__.set, copy_reg.*
     allowed = _allowed_globals()
     if (module, name) in allowed:
         return allowed[(module, name)]
