@@ -14,13 +14,14 @@ import sys
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from footsteps.conf_dir import conf_dir
 from footsteps.evaluation.schema import register_configs
 
 log = logging.getLogger("footsteps.evaluate")
 register_configs()
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="evaluate")
+@hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="evaluate")
 def main(dcfg: DictConfig) -> None:
     from footsteps.evaluation.pipeline import evaluate_run
     from footsteps.evaluation.runs import input_errors

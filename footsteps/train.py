@@ -15,6 +15,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+from footsteps.conf_dir import conf_dir
 from footsteps.config import Config, register_configs
 from footsteps.training.job_folder import register_resolver
 from footsteps.training.stop import StopRequest
@@ -36,7 +37,7 @@ def run_training(cfg: Config, run_dir: Path) -> dict:
         trainer.close()
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+@hydra.main(version_base="1.3", config_path=str(conf_dir()), config_name="config")
 def main(dcfg: DictConfig) -> float:
     # One run, or one job of a multirun (status file, skip when done, a failed job does not
     # stop the sweep, per-job thread budget, wandb group): footsteps.training.jobs.

@@ -1,4 +1,4 @@
-"""``python -m footsteps.decoders fetch|info``: install or inspect MoCapAct decoders."""
+"""``footsteps-decoders fetch|info`` (or ``python -m footsteps.decoders``): install or inspect MoCapAct decoders."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m footsteps.decoders", description=__doc__)
+    parser = argparse.ArgumentParser(prog=_program_name(), description=__doc__)
     commands = parser.add_subparsers(required=True, metavar="{fetch,info}")
     fetch = commands.add_parser("fetch", help="download MoCapAct's multi-clip policies into the cache")
     fetch.add_argument("--cache-dir", type=Path, default=None, help=f"default: $FOOTSTEPS_CACHE or {default_cache_dir()}")
@@ -31,6 +31,11 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("path", type=Path)
     info.set_defaults(command=_info)
     return parser
+
+
+def _program_name() -> str:
+    """`footsteps-decoders` when run as the console script, else the `python -m` form."""
+    return "footsteps-decoders" if Path(sys.argv[0]).name.startswith("footsteps-decoders") else "python -m footsteps.decoders"
 
 
 def _fetch(args: argparse.Namespace) -> int:

@@ -11,8 +11,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from footsteps import run_folder
+from footsteps.conf_dir import conf_dir
 
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+CONF_DIR = conf_dir()
 SMOKE_OVERRIDES = (
     "experiment=smoke",
     "algo.total_frames=1024",
