@@ -67,6 +67,11 @@ class PPOConfig:
     # Mirror-symmetry loss weight (Yu et al. 2018; thesis section 8.2's proposed fix); 0: off.
     mirror_coef: float = MISSING
     lr: float = MISSING
+    # fixed: lr throughout. kl_adaptive: rsl_rl's schedule, lr / 1.5 after a minibatch step whose
+    # KL exceeded 2 * desired_kl, lr * 1.5 below desired_kl / 2, kept in [1e-5, 1e-2].
+    lr_schedule: str = "fixed"
+    desired_kl: float = 0.01
+    ortho_init: bool = True  # SB3's orthogonal init, policy head gain 0.01 (footsteps/ppo/models.py)
     normalize_observations: bool = MISSING
     normalize_rewards: bool = MISSING
     hidden_sizes: list[int] = MISSING

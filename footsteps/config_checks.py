@@ -48,6 +48,8 @@ _POSITIVE = _number(0, low_open=True)
 _NON_NEGATIVE = _number(0)
 _UNIT = _number(0, 1)
 
+LR_SCHEDULES = ("fixed", "kl_adaptive")
+
 # key: (predicate, description of the valid range)
 _RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "algo.total_frames": _POSITIVE_INT,
@@ -62,6 +64,7 @@ _RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "algo.entropy_coef": _NON_NEGATIVE,
     "algo.critic_coef": _NON_NEGATIVE,
     "algo.mirror_coef": _NON_NEGATIVE,
+    "algo.desired_kl": _POSITIVE,
     "arch.action_scale": _POSITIVE,
     "arch.init_std": _POSITIVE,
     "arch.action_bound": _POSITIVE,
@@ -104,6 +107,10 @@ def config_problems(cfg: Any) -> list[str]:
     if not sizes or not all(_POSITIVE_INT[0](s) for s in sizes):
         problems.append(f"algo.hidden_sizes={sizes!r} is out of range: it must be a non-empty list "
                         "of layer widths, each an integer >= 1")
+
+    if _select(cfg, "algo.lr_schedule") not in LR_SCHEDULES:
+        problems.append(f"algo.lr_schedule={_select(cfg, 'algo.lr_schedule')!r} is not one of "
+                        f"{list(LR_SCHEDULES)}")
 
     from footsteps.envs.factory import ACTION_OFFSETS
 

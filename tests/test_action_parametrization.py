@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 import torch
 
-from footsteps.envs.config import EnvConfig, TaskConfig
+from footsteps.envs.config import EnvConfig, RandomizationConfig, TaskConfig
 from footsteps.envs.factory import make_env
 from footsteps.task.planner import PlannerConfig
 
 STANDING = TaskConfig(planner=PlannerConfig(mode_probs={"standing": 1.0}))
+NO_NOISE = RandomizationConfig(spawn_xy=0.0, spawn_yaw=0.0, joint_fraction=0.0)
 
 
 def rollout(env, actions, seed=4):
@@ -49,13 +50,38 @@ def test_stand_offset_with_zero_actions_is_the_stand_pose_hold():
         plain.close()
 
 
-def test_stand_targets_hold_the_stand_pose_joint_angles():
-    env = make_env(EnvConfig(num_envs=1, num_threads=1), STANDING, seed=0, action_offset="stand")
+def _joint_drift(env, action, steps=20):
+    """Largest |q - q_stand| over the joints after `steps` control steps of `action`."""
+    base = env.base_env
+    env.set_seed(0)
+    td = env.reset()
+    start = base.physics.datas[0].qpos[base.hm.joint_qpos_adr].copy()
+    for _ in range(steps):
+        td["action"] = action
+        td = env.step(td)["next"]
+    return np.abs(base.physics.datas[0].qpos[base.hm.joint_qpos_adr] - start)
+
+
+def test_stand_targets_carry_the_static_load():
+    """The stand targets add tau / kp to the pose's angles: without it the spine sags 0.36 rad
+    within 24 steps (the pose's own angles as targets); with it every joint stays within 0.1."""
+    cfg = EnvConfig(num_envs=1, num_threads=1, randomization=NO_NOISE)
+    env = make_env(cfg, STANDING, seed=0)
     try:
         base = env.base_env
         low, high = base.hm.joint_range.T
-        angles = low + (base.stand_targets() + 1) / 2 * (high - low)
-        np.testing.assert_allclose(angles, np.clip(base.stand.joints, low, high), atol=1e-9)
+        angles = np.clip(base.stand.joints, low, high)
+        own_angles = torch.as_tensor((2 * angles - (high + low)) / (high - low), dtype=torch.float32)
+        compensated = torch.as_tensor(base.stand_targets(), dtype=torch.float32)
+        sag = _joint_drift(env, own_angles[None])
+        held = _joint_drift(env, compensated[None])
+        model = base.hm.model
+        spine = [int(np.flatnonzero(base.hm.joint_qpos_adr == model.joint(f"walker/{j}").qposadr[0])[0])
+                 for j in ("lowerbackrx", "upperbackrx")]
+        assert sag[spine].min() > 0.2, sag[spine]
+        assert held.max() < 0.1, (held.max(), int(held.argmax()))
+        # the compensation is the static torque over the servo gain: largest where the load is
+        assert np.abs(compensated.numpy() - own_angles.numpy())[spine].min() > 0.05
     finally:
         env.close()
 

@@ -30,6 +30,7 @@ from footsteps.rewards import RewardTermSet
 from footsteps.sim.backend import make_physics_batch
 from footsteps.sim.model import HumanoidModel, build_humanoid_model
 from footsteps.sim.observations import body_linear_velocity, walker_observations
+from footsteps.sim.stand_hold import stand_hold_targets
 from footsteps.sim.stand_pose import load_stand_pose
 from footsteps.task.episode_start import EpisodeStarts
 from footsteps.task.episode_state import EpisodeState
@@ -231,8 +232,10 @@ class FootstepEnv(EnvBase):
         return term.self_collision and self.curriculum_frames >= term.self_collision_after_frames
 
     def stand_targets(self) -> np.ndarray:
-        """The normalized joint targets [56] that hold the stand pose (arch.action_offset=stand)."""
-        return self.starts.initial_activation(self.stand.joints)[self.hm.act_adr]
+        """The normalized joint targets [56] that hold the stand pose against gravity
+        (arch.action_offset=stand; footsteps/sim/stand_hold.py)."""
+        qpos = self.starts.pose_qpos(self.stand.joints, np.zeros(2), 0.0, ground=0.0)
+        return stand_hold_targets(self.hm, qpos)
 
     # -- helpers ----------------------------------------------------------------------------
 

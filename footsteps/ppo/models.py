@@ -44,6 +44,19 @@ def _mlp(in_features: int, out_features: int, hidden: list[int], activation: str
     )
 
 
+def orthogonal_init(mlp: MLP, head_gain: float) -> MLP:
+    """SB3's `ortho_init` (the PPO of MoCapAct and the thesis): orthogonal weights with gain
+    sqrt(2) in the hidden layers and `head_gain` in the output layer, zero biases. The policy
+    head's gain 0.01 makes the initial mean action about 0 in every state, so the first policy
+    holds the action offset (arch.action_offset) instead of a random posture of about 0.25 per
+    joint that PyTorch's default init gives a 256-unit layer."""
+    layers = [m for m in mlp.modules() if isinstance(m, nn.Linear)]
+    for layer in layers:
+        nn.init.orthogonal_(layer.weight, gain=head_gain if layer is layers[-1] else math.sqrt(2))
+        nn.init.zeros_(layer.bias)
+    return mlp
+
+
 def make_models(
     observation_size: int,
     action_spec,
@@ -51,11 +64,17 @@ def make_models(
     activation: str,
     init_std: float,
     normalize_observations: bool = True,
+    ortho_init: bool = True,
 ) -> tuple[ProbabilisticActor, ValueOperator, ObservationNorm]:
     """The policy (observation -> action distribution) and the critic (observation -> value)."""
     obs_norm = ObservationNorm(observation_size, enabled=normalize_observations)
     action_dim = action_spec.shape[-1]
-    actor_net = nn.Sequential(obs_norm, _mlp(observation_size, action_dim, hidden_sizes, activation))
+    actor_mlp = _mlp(observation_size, action_dim, hidden_sizes, activation)
+    critic_mlp = _mlp(observation_size, 1, hidden_sizes, activation)
+    if ortho_init:
+        orthogonal_init(actor_mlp, head_gain=0.01)
+        orthogonal_init(critic_mlp, head_gain=1.0)
+    actor_net = nn.Sequential(obs_norm, actor_mlp)
     actor = ProbabilisticActor(
         TensorDictModule(
             GaussianHead(actor_net, action_dim, init_std),
@@ -69,7 +88,7 @@ def make_models(
         default_interaction_type=ExplorationType.RANDOM,
     )
     critic = ValueOperator(
-        nn.Sequential(obs_norm, _mlp(observation_size, 1, hidden_sizes, activation)),
+        nn.Sequential(obs_norm, critic_mlp),
         in_keys=["observation"],
     )
     return actor, critic, obs_norm

@@ -55,6 +55,7 @@ def make_models(cfg: Config, env: TransformedEnv):
         cfg.algo.activation,
         cfg.arch.init_std,
         cfg.algo.normalize_observations,
+        cfg.algo.ortho_init,
     )
 
 

@@ -222,6 +222,8 @@ class Trainer:
                 grad_norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), algo.max_grad_norm)
                 self.optimizer.step()
                 steps += 1
+                if algo.lr_schedule == "kl_adaptive":
+                    self._adapt_lr(self.approx_kl(batch))
                 for key in ("loss_objective", "loss_critic", "kl_approx", "clip_fraction", "entropy"):
                     if key in out.keys():
                         stats[key] = stats.get(key, 0.0) + float(out[key].detach().mean())
@@ -235,6 +237,7 @@ class Trainer:
             result["loss/kl_k3"] = kl_sum / kl_tests
         result["loss/minibatch_steps"] = steps
         result["loss/kl_early_stop"] = float(kl_stopped)
+        result["loss/lr"] = self.optimizer.param_groups[0]["lr"]
         result["loss/action_std"] = float(self.actor.module[0].module.log_std.detach().exp().mean())
         return result
 
@@ -254,6 +257,16 @@ class Trainer:
         self.optimizer.load_state_dict(state["optimizer"])
         self.return_norm.load_state_dict(state["return_norm"])
         self.return_norm.returns = state["returns"]
+
+    def _adapt_lr(self, kl: float) -> None:
+        """rsl_rl's KL-adaptive step size, from the KL of this minibatch's step. The lr lives in
+        the optimizer's param groups, so checkpoints keep it and a resumed run goes on with it."""
+        desired = self.cfg.algo.desired_kl
+        for group in self.optimizer.param_groups:
+            if kl > 2.0 * desired:
+                group["lr"] = max(1e-5, group["lr"] / 1.5)
+            elif kl < 0.5 * desired:
+                group["lr"] = min(1e-2, group["lr"] * 1.5)
 
     @torch.no_grad()
     def approx_kl(self, batch: TensorDictBase) -> float:
