@@ -204,10 +204,9 @@ def test_return_normalizer_scales_by_the_std_of_hand_computed_discounted_returns
     np.testing.assert_allclose(scaled.squeeze(-1).numpy(), reward.squeeze(-1).numpy() / std, rtol=1e-5)
 
 
-def test_one_ppo_update_raises_positive_and_lowers_negative_advantage_actions(tmp_path):
-    """The trainer's own update (loss composition, signs, optimizer) on a fixed batch: one-step
-    episodes rewarded +1 or -1, so after GAE (and its normalization) the advantage has the
-    reward's sign."""
+def _trainer_and_batch(tmp_path, *extra):
+    """The smoke trainer (2 envs) and a fixed batch of 2 x 32 one-step episodes rewarded +1 / -1
+    alternately, so after GAE (and its normalization) the advantage has the reward's sign."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -218,25 +217,31 @@ def test_one_ppo_update_raises_positive_and_lowers_negative_advantage_actions(tm
     conf = str(Path(__file__).resolve().parents[1] / "conf")
     overrides = ["experiment=smoke", "logger=none", "env.num_envs=2", "env.num_threads=1",
                  "torch_threads=1", "algo.epochs=1", "algo.frames_per_batch=64",
-                 "algo.minibatch_size=64", "algo.target_kl=null", "algo.lr=1e-3", "resume=false"]
+                 "algo.minibatch_size=64", "algo.target_kl=null", "algo.lr=1e-3", "resume=false",
+                 *extra]
     with initialize_config_dir(config_dir=conf, version_base="1.3"):
         cfg = OmegaConf.to_object(compose("config", overrides=overrides))
     trainer = Trainer(cfg, tmp_path / "run")
+    torch.manual_seed(0)
+    n_env, steps = 2, 32
+    obs_size = trainer.env.observation_spec["observation"].shape[-1]
+    data = TensorDict({"observation": torch.randn(n_env, steps, obs_size)}, batch_size=[n_env, steps])
+    with torch.no_grad():
+        trainer.actor(data)
+    reward = torch.where(torch.arange(steps) % 2 == 0, 1.0, -1.0).expand(n_env, steps).unsqueeze(-1)
+    ones = torch.ones(n_env, steps, 1, dtype=torch.bool)
+    data.set("next", TensorDict({
+        "observation": torch.randn(n_env, steps, obs_size), "reward": reward.clone(),
+        "done": ones, "terminated": ones, "truncated": ~ones}, batch_size=[n_env, steps]))
+    return trainer, data, reward
+
+
+def test_one_ppo_update_raises_positive_and_lowers_negative_advantage_actions(tmp_path):
+    """The trainer's own update (loss composition, signs, optimizer) on a fixed batch."""
+    trainer, data, reward = _trainer_and_batch(tmp_path)
     try:
-        torch.manual_seed(0)
-        n_env, steps = 2, 32
-        obs_size = trainer.env.observation_spec["observation"].shape[-1]
-        obs = torch.randn(n_env, steps, obs_size)
-        data = TensorDict({"observation": obs}, batch_size=[n_env, steps])
-        with torch.no_grad():
-            trainer.actor(data)
         key = trainer.loss.tensor_keys.sample_log_prob
         assert key in data.keys()
-        reward = torch.where(torch.arange(steps) % 2 == 0, 1.0, -1.0).expand(n_env, steps).unsqueeze(-1)
-        ones = torch.ones(n_env, steps, 1, dtype=torch.bool)
-        data.set("next", TensorDict({
-            "observation": torch.randn(n_env, steps, obs_size), "reward": reward.clone(),
-            "done": ones, "terminated": ones, "truncated": ~ones}, batch_size=[n_env, steps]))
         before = trainer.actor.get_dist(data).log_prob(data["action"]).detach()
         trainer.update(data.clone(), stop=False)
         after = trainer.actor.get_dist(data).log_prob(data["action"]).detach()
@@ -246,3 +251,43 @@ def test_one_ppo_update_raises_positive_and_lowers_negative_advantage_actions(tm
     positive = (reward.reshape(-1) > 0)
     assert change[positive].mean() > 0
     assert change[~positive].mean() < 0
+
+
+@pytest.mark.parametrize("desired_kl, moves", [(1e-9, "down"), (10.0, "up")])
+def test_kl_adaptive_lr_follows_the_kl_of_each_step(tmp_path, desired_kl, moves):
+    """rsl_rl's schedule: every minibatch step whose KL is above 2 x desired divides the lr by
+    1.5, below desired / 2 multiplies it; the lr is logged and kept in the checkpoint."""
+    from footsteps.training.checkpoint import load_checkpoint
+
+    trainer, data, _ = _trainer_and_batch(
+        tmp_path, "algo.lr_schedule=kl_adaptive", f"algo.desired_kl={desired_kl}", "algo.epochs=3")
+    try:
+        metrics = trainer.update(data.clone(), stop=False)
+        steps = int(metrics["loss/minibatch_steps"])
+        expected = 1e-3 / 1.5**steps if moves == "down" else min(1e-2, 1e-3 * 1.5**steps)
+        assert steps == 3
+        assert metrics["loss/lr"] == pytest.approx(expected, rel=1e-9)
+        state = load_checkpoint(trainer.save())
+    finally:
+        trainer.close()
+    # resume loads the optimizer's state dict, param-group lr included
+    assert state["optimizer"]["param_groups"][0]["lr"] == pytest.approx(expected, rel=1e-9)
+
+
+def test_policy_starts_at_the_action_offset_with_orthogonal_init():
+    """SB3's ortho_init (head gain 0.01): the initial mean action is about 0 in every state, so
+    a stand offset is held; PyTorch's default init gives a state-dependent posture instead."""
+    from torchrl.data import Bounded
+
+    from footsteps.ppo.models import make_models
+
+    spec = Bounded(-1.0, 1.0, shape=(56,))
+    obs = TensorDict({"observation": 3 * torch.randn(512, 300)}, batch_size=[512])
+    means = {}
+    for ortho in (True, False):
+        torch.manual_seed(0)
+        actor, critic, _ = make_models(300, spec, [256, 256], "tanh", 0.15, ortho_init=ortho)
+        with torch.no_grad():
+            means[ortho] = actor.module[0](obs.clone())["loc"].abs().mean().item()
+    assert means[True] < 0.02
+    assert means[False] > 0.1
