@@ -46,7 +46,7 @@ MODES = ("standing", "forward", "backward", "lateral", "curved")
 # The thesis's batch: every recipe's curve is averaged over the same trailing frame window, so a
 # recipe with small batches does not cross a threshold earlier on batch-to-batch noise alone.
 WINDOW_FRAMES = 57_600
-LOSS_KEYS = {"action_std": "loss/action_std", "kl_early_stop": "loss/kl_early_stop"}
+LOSS_KEYS = {"action_std": "loss/action_std", "kl_early_stop": "loss/kl_early_stop", "lr": "loss/lr"}
 
 
 def mode_overrides(modes: str | None) -> list[str]:

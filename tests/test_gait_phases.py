@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from footsteps.evaluation.gait import (
+    gait_symmetry,
+    stance_durations,
     DS,
     FLIGHT,
     LSS,
@@ -94,3 +96,42 @@ def test_touchdowns_are_contact_onsets():
     assert touchdowns(contact)[0].tolist() == [True, True]
     with pytest.raises(ValueError, match="initial contact"):
         touchdowns(contact, initial=[True])
+
+
+def _walk(left_stance: int, right_stance: int, cycles: int, left_step: float, right_step: float):
+    """Alternating single stances (no double support), feet `*_step` apart at each touchdown."""
+    contact, foot_xy = [], []
+    x = [0.0, 0.0]
+    for _ in range(cycles):
+        for foot, stance, step in ((0, left_stance, left_step), (1, right_stance, right_step)):
+            x[foot] = x[1 - foot] + step  # lands `step` ahead of the other foot
+            for _ in range(stance):
+                contact.append([foot == 0, foot == 1])
+                foot_xy.append([[x[0], 0.1], [x[1], -0.1]])
+    return np.array(contact), np.array(foot_xy)
+
+
+def test_stance_durations_keep_only_whole_stances():
+    c = np.array([1, 1, 0, 1, 1, 1, 0, 0, 1, 1], dtype=bool)
+    # the first run started before the episode (initial contact), the last one is cut off
+    np.testing.assert_array_equal(stance_durations(c, initial=True), [3])
+    np.testing.assert_array_equal(stance_durations(c, initial=False), [2, 3])
+
+
+def test_gait_symmetry_index_on_an_asymmetric_walk():
+    contact, foot_xy = _walk(left_stance=10, right_stance=6, cycles=4, left_step=0.5, right_step=0.3)
+    # the left foot never left the ground before its first stance: initial contact False
+    result = gait_symmetry([contact], [np.array([False, False])], [foot_xy])
+    # stance 10 vs 6: 200 * 4 / 16 = 50 %; step sqrt(0.5^2 + 0.2^2) vs sqrt(0.3^2 + 0.2^2)
+    assert result["stance_symmetry"] == pytest.approx(50.0)
+    left, right = np.hypot(0.5, 0.2), np.hypot(0.3, 0.2)
+    assert result["step_length_symmetry"] == pytest.approx(200 * (left - right) / (left + right))
+    # swapping the feet gives the same index; a symmetric walk gives 0
+    swapped = gait_symmetry([contact[:, ::-1]], [np.array([False, False])], [foot_xy[:, ::-1]])
+    assert swapped["stance_symmetry"] == pytest.approx(50.0)
+    even, even_xy = _walk(8, 8, 4, 0.4, 0.4)
+    sym = gait_symmetry([even], [np.array([False, False])], [even_xy])
+    assert sym["stance_symmetry"] == pytest.approx(0.0) and sym["step_length_symmetry"] == pytest.approx(0.0)
+    # standing: no touchdowns, no whole stance -> undefined, not 0
+    still = gait_symmetry([np.ones((50, 2), bool)], [np.array([True, True])], [np.zeros((50, 2, 2))])
+    assert still == {"stance_symmetry": None, "step_length_symmetry": None}

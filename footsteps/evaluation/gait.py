@@ -128,3 +128,52 @@ def touchdowns(contact, initial=None) -> np.ndarray:
         raise ValueError(f"initial contact shape {before.shape} does not match {contact.shape[1:]}")
     previous = np.concatenate([before[None], contact[:-1]], axis=0)
     return contact & ~previous
+
+
+def stance_durations(contact, initial=False) -> np.ndarray:
+    """Lengths [steps] of one foot's complete stance phases: contact runs that begin with a
+    touchdown and end with a lift-off inside the sequence (the stance at the reset and the one
+    cut by the episode's end are not whole, so they are left out)."""
+    contact = np.asarray(contact, dtype=bool).reshape(-1)
+    padded = np.concatenate([[bool(initial)], contact, [True]]).astype(np.int8)
+    change = np.diff(padded)
+    starts = np.flatnonzero(change == 1)  # touchdown at step s
+    ends = np.flatnonzero(change == -1)  # lift-off after step e - 1
+    return np.array([e - s for s in starts for e in ends[ends > s][:1]], dtype=float)
+
+
+def step_lengths(foot_xy, contact, initial=None) -> tuple[np.ndarray, np.ndarray]:
+    """Per foot, the horizontal distance [m] to the other foot at each of its touchdowns.
+
+    foot_xy: [T, 2, 2] (left, right) x (x, y); contact: [T, 2]. Returns (left, right) arrays."""
+    foot_xy = np.asarray(foot_xy, dtype=float)
+    onsets = touchdowns(contact, initial)
+    gap = np.linalg.norm(foot_xy[:, 0] - foot_xy[:, 1], axis=-1)  # [T]
+    return gap[onsets[:, 0]], gap[onsets[:, 1]]
+
+
+def symmetry_index(left: float | None, right: float | None) -> float | None:
+    """Robinson et al. 1987's symmetry index, 100 * |L - R| / ((L + R) / 2) in percent: 0 for a
+    symmetric gait. None where a side has no value or both are 0."""
+    if left is None or right is None or not np.isfinite(left + right) or left + right <= 0:
+        return None
+    return float(200.0 * abs(left - right) / (left + right))
+
+
+def gait_symmetry(contacts, initials, foot_xys) -> dict[str, float | None]:
+    """Stance-duration and step-length symmetry indices over episodes (each [T, 2] contact,
+    [2] initial contact, [T, 2, 2] foot positions), pooling each foot's phases and steps."""
+    stance = [[], []]
+    steps = [[], []]
+    for contact, initial, foot_xy in zip(contacts, initials, foot_xys):
+        contact = np.asarray(contact, dtype=bool)
+        for foot in (0, 1):
+            stance[foot].append(stance_durations(contact[:, foot], bool(np.asarray(initial)[foot])))
+        left, right = step_lengths(foot_xy, contact, initial)
+        steps[0].append(left)
+        steps[1].append(right)
+    mean = lambda parts: float(np.concatenate(parts).mean()) if sum(map(len, parts)) else None  # noqa: E731
+    return {
+        "stance_symmetry": symmetry_index(mean(stance[0]), mean(stance[1])),
+        "step_length_symmetry": symmetry_index(mean(steps[0]), mean(steps[1])),
+    }

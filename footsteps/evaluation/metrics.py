@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from footsteps.evaluation.gait import touchdowns
+from footsteps.evaluation.gait import gait_symmetry, touchdowns
 from footsteps.evaluation.rollout import EpisodeTrace
 
 # name -> (unit, description); reward_terms/<name> are added per run.
@@ -29,8 +29,11 @@ METRICS = {
     "truncation_rate": ("", "fraction of episodes truncated at max_steps"),
     "reward": ("", "mean reward per step"),
     "episode_reward": ("", "mean return (sum of rewards) per episode"),
+    "stance_symmetry": ("%", "symmetry index of the left and right mean stance durations (0: symmetric)"),
+    "step_length_symmetry": ("%", "symmetry index of the left and right mean step lengths (0: symmetric)"),
 }
-NULLABLE = ("touchdown_distance",)  # undefined (None) when a mode had no touchdowns
+# undefined (None) when a mode had no touchdowns, or no whole stance phase of a foot
+NULLABLE = ("touchdown_distance", "stance_symmetry", "step_length_symmetry")
 
 
 def touchdown_distances(trace: EpisodeTrace) -> np.ndarray:
@@ -89,6 +92,8 @@ def mode_metrics(traces: list[EpisodeTrace]) -> dict[str, float | None]:
         # per step over all steps of the mode, so long episodes weigh as they should
         "reward": float(np.concatenate([t.reward for t in traces]).mean()),
         "episode_reward": mean("episode_reward"),
+        **gait_symmetry([t.foot_contact for t in traces], [t.initial_contact for t in traces],
+                        [t.foot_xy for t in traces]),
     }
     for name in traces[0].reward_terms:
         out[f"reward_terms/{name}"] = float(np.concatenate([t.reward_terms[name] for t in traces]).mean())
