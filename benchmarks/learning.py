@@ -176,14 +176,17 @@ def plot(result: dict, path: Path) -> None:
         frames = [r["frames"] / 1e6 for r in rec]
         for ax, (key, label) in zip(axes, panels):
             ax.plot(frames, [_num(r.get(key)) for r in rec],
-                    label=f"{run['recipe']} s{run['seed']}")
+                    label=run.get("label") or run_label(result, run))
             ax.set_xlabel("frames [M]")
             ax.set_title(label, fontsize=10)
     for level in LENGTH_THRESHOLDS:
         axes[0].axhline(level, color="0.8", lw=0.8, zorder=0)
-    axes[0].legend(fontsize=8)
+    # below the panels, so the legend covers no curve
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=min(4, len(result["runs"])),
+               fontsize=8, frameon=False)
+    legend_rows = (len(result["runs"]) + 3) // 4
     fig.suptitle(f"{result['arch']}, modes: {result['modes'] or 'recipe default'}", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.06 * legend_rows + 0.02, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -217,19 +220,31 @@ def print_ratios(result: dict, recipes: list[str]) -> None:
                 print(f"  seed {seed} {name:24s} {text}")
 
 
+# Settings that change speed, not learning: left out of the labels.
+_QUIET_OVERRIDES = ("torch_threads=", "env.num_threads=")
+
+
+def run_label(result: dict, run: dict) -> str:
+    """recipe, seed and the --set overrides that tell probes of one recipe apart."""
+    sets = [o for o in result.get("extra_overrides", []) if not o.startswith(_QUIET_OVERRIDES)]
+    return " ".join([f"{run['recipe']} s{run['seed']}", *sets])
+
+
 def markdown_table(paths: list[Path]) -> str:
     """Frames and wall time to each threshold, one row per run of the given learning.json files."""
     names = [f"episode_length>={n}" for n in LENGTH_THRESHOLDS] + [f"footsteps_reached>={n}" for n in FOOTSTEP_THRESHOLDS]
-    lines = ["| recipe | seed | frames run | wall [s] | final length | " + " | ".join(names) + " |",
-             "|---" * (5 + len(names)) + "|"]
+    lines = ["| recipe | seed | --set | frames run | wall [s] | final length | " + " | ".join(names) + " |",
+             "|---" * (6 + len(names)) + "|"]
     for path in paths:
-        for run in json.loads(Path(path).read_text())["runs"]:
+        result = json.loads(Path(path).read_text())
+        sets = [o for o in result.get("extra_overrides", []) if not o.startswith(_QUIET_OVERRIDES)]
+        for run in result["runs"]:
             rec = run["records"]
             last = rec[-1] if rec else {"frames": 0, "wall_s": 0.0, "episode_length": math.nan}
             hits = thresholds(rec)
             cells = ["-" if hits[n]["frames"] is None else f"{hits[n]['frames']:,} ({hits[n]['wall_s']:.0f} s)" for n in names]
             state = "" if run["complete"] else " (stopped)"
-            lines.append(f"| {run['recipe']} | {run['seed']} | {last['frames']:,}{state} | {last['wall_s']:.0f} | "
+            lines.append(f"| {run['recipe']} | {run['seed']} | {' '.join(sets) or '-'} | {last['frames']:,}{state} | {last['wall_s']:.0f} | "
                          f"{last['episode_length']:.1f} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -257,7 +272,8 @@ def main(argv=None) -> dict:
     if args.table:
         print(markdown_table(args.table))
         if args.plot:
-            runs = [r for p in args.table for r in json.loads(Path(p).read_text())["runs"]]
+            results = [json.loads(Path(p).read_text()) for p in args.table]
+            runs = [{**r, "label": run_label(res, r)} for res in results for r in res["runs"]]
             first = json.loads(Path(args.table[0]).read_text())
             plot({"runs": runs, "arch": first["arch"], "modes": first["modes"]}, args.plot)
         return {}
