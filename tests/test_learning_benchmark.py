@@ -57,3 +57,10 @@ def test_learning_benchmark_writes_records_config_and_plot(tmp_path, capsys):
     assert data["runs"][1]["config"]["arch"]["action_offset"] == "stand"
     assert data["runs"][0]["config"]["arch"]["action_offset"] == "zero"
     assert "frames-to-threshold relative to paper" in printed and "episode_length>=400" in printed
+    # --table / --plot over the written file: one row per run, the probe's --set shown
+    capsys.readouterr()
+    bench.main(["--table", str(tmp_path / "learning.json"), "--plot", str(tmp_path / "table.png")])
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
+    assert len(rows) == 3  # header + paper + fast
+    assert "env.termination.max_steps=40" in rows[1] and "torch_threads" not in rows[1]
+    assert (tmp_path / "table.png").stat().st_size > 0
