@@ -98,6 +98,10 @@ class LoggerConfig:
     mode: Optional[str] = None  # wandb mode; None: $WANDB_MODE, else offline
     tags: list[str] = field(default_factory=list)
     progress_bar: bool = True
+    # An evaluation video (one deterministic episode of video_mode) every video_every collected
+    # frames, in <run>/videos/ and to wandb (eval/video/<mode>); 0: none. 10 in a 100e6-frame run.
+    video_every: int = 10_000_000
+    video_mode: str = "forward"
 
 
 @dataclass

@@ -10,6 +10,7 @@ summary and job handling read them). No imports beyond the standard library, so 
     <run>/wandb_last_step             the last step sent to wandb (a resume only sends later ones)
     <run>/.footsteps.lock             held by the one live job of the folder (pid, host, start)
     <run>/eval/                       evaluation outputs (metrics.json, metrics.csv, plots, ...)
+    <run>/videos/frames_<N>.mp4       evaluation videos during training (logger.video_every)
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ WANDB_LAST_STEP_FILE = "wandb_last_step"
 LOCK_FILE = ".footsteps.lock"
 EVAL_DIR = "eval"
 EVAL_METRICS_FILE = "metrics.json"  # in EVAL_DIR; EVAL_DIR also holds a metrics.csv per mode
+VIDEOS_DIR = "videos"
 
 
 def config_file(run_dir: str | Path) -> Path:
@@ -64,3 +66,8 @@ def run_dir_of_checkpoint(checkpoint: str | Path) -> Path:
     """The run folder of a checkpoint file (a loose file: the folder holding it)."""
     p = Path(checkpoint)
     return p.parent.parent if p.parent.name == CHECKPOINT_DIR else p.parent
+
+
+def training_video_file(run_dir: str | Path, frames: int) -> Path:
+    """The evaluation video recorded during training at `frames` collected frames."""
+    return Path(run_dir) / VIDEOS_DIR / f"frames_{int(frames):012d}.mp4"

@@ -29,6 +29,7 @@ from footsteps.evaluation.pipeline import PLOT_FILES, evaluate_run
 from footsteps.evaluation.runs import RunError
 from footsteps.evaluation.schema import EvaluateConfig
 from footsteps.evaluation.testing import smoke_run
+from wandb_records import run_info, wait_for_step
 
 ROOT = Path(__file__).resolve().parents[1]
 ARCHS = ("simple", "locomotion", "general")
@@ -180,10 +181,15 @@ def test_video_and_wandb(runs, tmp_path):
         assert len(frames) == steps + 1 and frames[0].shape == (72, 96, 3)  # reset + each step
         assert np.asarray(frames[-1]).std() > 0
         assert f'src="{result["videos"]["forward"]}"' in (out / "report.html").read_text()
-    # wandb resumed the run's own id, offline, in the run's wandb/ folder
-    assert result["wandb"]["id"] == "evaltest01" and result["wandb"]["mode"] == "offline"
-    offline = list((run / "wandb").glob("offline-run-*-evaltest01"))
-    assert offline, list((run / "wandb").iterdir())
+    # a wandb run of its own (offline, in the output folder): job_type=eval, in the training
+    # run's group (a single run's group is its own name)
+    eval_id = result["wandb"]["id"]
+    assert eval_id != "evaltest01" and result["wandb"]["mode"] == "offline"
+    offline = list((out / "wandb").glob(f"offline-run-*-{eval_id}"))
+    assert offline, list(out.iterdir())
+    wait_for_step(out / "wandb", result["frames"])
+    info = run_info(next(offline[0].glob("run-*.wandb")))
+    assert info["job_type"] == "eval" and info["group"] == run.name and info["name"] == f"eval-{run.name}"
     media = {p.parent.name for p in (offline[0] / "files" / "media").rglob("*") if p.is_file()}
     assert {"plots", "tables"} <= media and ("videos" in media) == bool(result["videos"])
 

@@ -60,3 +60,22 @@ def wait_for_step(folder: str | Path, step: int, timeout: float = 60.0) -> None:
         if any(s == step for f in offline_runs(folder) for s, _ in history(f)):
             return
         time.sleep(0.5)
+
+
+def run_info(path: str | Path) -> dict:
+    """The run record of an offline run file: id, group, job_type and display name."""
+    for r in records(path):
+        if r.WhichOneof("record_type") == "run":
+            return {"id": r.run.run_id, "group": r.run.run_group, "job_type": r.run.job_type,
+                    "name": r.run.display_name}
+    raise AssertionError(f"{path} has no run record")
+
+
+def history_values(path: str | Path) -> list[tuple[int, dict]]:
+    """(step, {key: value_json}) of every history row, in file order."""
+    rows = []
+    for r in records(path):
+        if r.WhichOneof("record_type") == "history":
+            rows.append((int(r.history.step.num),
+                         {item.key or "/".join(item.nested_key): item.value_json for item in r.history.item}))
+    return rows

@@ -16,3 +16,5 @@ env:
   termination:
     max_steps: 100
 checkpoint_every: 1
+logger:
+  video_every: 0   # no evaluation videos during training

@@ -1,8 +1,9 @@
 """Log an evaluation to Weights & Biases: plots as wandb.Image, tables as wandb.Table, videos
 as wandb.Video, metrics as eval/<mode>/<name> (history and summary).
 
-The run's own wandb run is resumed by the id in <run>/wandb_run_id (in <run>/wandb, where
-training wrote it); without one, a new run is made in the output folder. Offline unless
+Each evaluation is a wandb run of its own (job_type=eval, in the output folder), in the training
+run's group (footsteps.training.metrics_logger.wandb_group), so the UI shows a run's training and
+its evaluations together; its config names the training run and its wandb id. Offline unless
 wandb_mode or $WANDB_MODE says otherwise (`wandb sync` uploads offline runs later).
 """
 
@@ -25,19 +26,18 @@ def _table(rows: list[dict]):
 
 
 def open_run(run, out_dir: Path, mode: str | None = None):
-    """Resume `run`'s wandb run (LoadedRun) or start one for this evaluation."""
+    """A new wandb run (job_type=eval) for this evaluation of `run` (LoadedRun)."""
     import wandb
+
+    from footsteps.training.metrics_logger import wandb_group
 
     mode = mode or os.environ.get("WANDB_MODE") or "offline"
     logger = run.config.logger
-    common = dict(project=logger.project, entity=logger.entity, group=logger.group, mode=mode,
-                  reinit="finish_previous", settings=wandb.Settings(quiet=True, console="off"))
-    run_id = run.wandb_run_id
-    if run_id:
-        return wandb.init(id=run_id, resume="allow", dir=str(run.run_dir), name=run.name, **common)
     out_dir.mkdir(parents=True, exist_ok=True)
-    return wandb.init(dir=str(out_dir), name=f"eval-{run.name}", job_type="eval",
-                      config={"run": str(run.run_dir), "arch": run.arch, **run.config_dict}, **common)
+    config = {"run": str(run.run_dir), "train_run_id": run.wandb_run_id, "arch": run.arch, **run.config_dict}
+    return wandb.init(project=logger.project, entity=logger.entity, group=wandb_group(logger, run.name),
+                      job_type="eval", name=f"eval-{run.name}", dir=str(out_dir), config=config, mode=mode,
+                      reinit="finish_previous", settings=wandb.Settings(quiet=True, console="off"))
 
 
 def log_evaluation(run, out_dir: Path, metrics: dict, plots: dict[str, Path],
@@ -63,14 +63,11 @@ def log_evaluation(run, out_dir: Path, metrics: dict, plots: dict[str, Path],
         }
         payload.update(scalars)
         # At the run's frame count, the x axis of its training curves (eval/* also plot against
-        # eval/frames, for a resumed online run whose last step is already past it).
+        # eval/frames, which the group's charts can share).
         frames = int(metrics.get("frames") or 0)
         wrun.define_metric("eval/*", step_metric="eval/frames")
         payload["eval/frames"] = frames
-        if wrun.step <= frames:
-            wrun.log(payload, step=frames)
-        else:
-            wrun.log(payload)
+        wrun.log(payload, step=frames)
         wrun.summary.update({**scalars, "eval/frames": metrics.get("frames")})
         info = {"id": wrun.id, "dir": str(Path(wrun.dir).parent), "mode": wrun.settings.mode}
     finally:

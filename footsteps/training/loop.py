@@ -30,6 +30,8 @@ from footsteps.training.episode_stats import episode_stats
 from footsteps.training.metrics_logger import MetricsLogger
 from footsteps.training.resume_check import check_resume_config, with_current_defaults
 from footsteps.training.run_lock import RunLock
+from footsteps.training.training_video import TrainingVideos
+from footsteps.training.update_stats import gaussian_entropy, value_stats
 
 log = logging.getLogger("footsteps.train")
 
@@ -57,6 +59,7 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.config_dict = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
         resume_state = self._read_resume_state()  # before the env: a refused resume fails fast
+        self.videos = TrainingVideos(cfg, self.run_dir)  # as fast: a bad logger.video_mode
         self.collector = None
         self.env = make_env(cfg, seed=cfg.seed)
         try:
@@ -165,7 +168,8 @@ class Trainer:
                 "train/diverged": float(self.base_env.diverged_count),
                 "train/self_collision_terminates": float(self.base_env.self_collision_terminates),
             }
-            self.logger.log(metrics, step=self.frames)
+            videos = self.videos(self.actor, self.frames - data.numel(), self.frames)
+            self.logger.log(metrics, step=self.frames, videos=videos)
             if on_batch is not None:
                 on_batch({"frames": self.frames, **metrics}, data)
             bar.update(data.numel())
@@ -183,7 +187,8 @@ class Trainer:
     def update(self, data: TensorDictBase, stop) -> dict | None:
         """GAE and clipped-PPO epochs over minibatches, stopped early on KL.
 
-        Returns the loss metrics, or None when `stop` cut it short (nothing changed then)."""
+        Returns the loss metrics with the critic's fit to the batch and the policy's entropy
+        (footsteps.training.update_stats), or None when `stop` cut it short (nothing changed then)."""
         algo = self.cfg.algo
         before = self._training_state()  # restored if a stop request cuts the update short
         with torch.no_grad():
@@ -193,6 +198,7 @@ class Trainer:
                 self.return_norm(data.get(("next", "reward")), data.get(("next", "done"))),
             )
             self.advantage(data)
+        critic_fit = value_stats(data)  # the rollout's values, before this update changes the critic
         flat = data.reshape(-1)
         stats, kl_stopped, steps = {}, False, 0
         kl_sum, kl_tests = 0.0, 0
@@ -238,8 +244,9 @@ class Trainer:
         result["loss/minibatch_steps"] = steps
         result["loss/kl_early_stop"] = float(kl_stopped)
         result["loss/lr"] = self.optimizer.param_groups[0]["lr"]
-        result["loss/action_std"] = float(self.actor.module[0].module.log_std.detach().exp().mean())
-        return result
+        log_std = self.actor.module[0].module.log_std
+        result["loss/action_std"] = float(log_std.detach().exp().mean())
+        return {**result, **critic_fit, "train/policy_entropy": gaussian_entropy(log_std)}
 
     def _training_state(self) -> dict:
         """A copy of everything an update changes: weights (and observation statistics inside

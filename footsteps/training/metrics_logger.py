@@ -18,6 +18,12 @@ from footsteps.run_folder import metrics_file, wandb_id_file, wandb_last_step_fi
 BACKENDS = ("wandb", "csv", "none")
 
 
+def wandb_group(cfg, run_name: str) -> str:
+    """The wandb group of a run: logger.group (a sweep's name in a multirun), else the run's own
+    name, so that its evaluation runs (job_type=eval) join it."""
+    return cfg.group or run_name
+
+
 class CsvWriter:
     def __init__(self, path: Path):
         self.path = path
@@ -106,7 +112,8 @@ class MetricsLogger:
         run = wandb.init(
             project=cfg.project,
             entity=cfg.entity,
-            group=cfg.group,
+            group=wandb_group(cfg, name),
+            job_type="train",
             name=name,
             tags=list(cfg.tags) or None,
             config=config,
@@ -120,11 +127,17 @@ class MetricsLogger:
             self._wandb_floor = max(self._wandb_floor, run.step - 1)
         return run
 
-    def log(self, metrics: Mapping[str, float], step: int) -> None:
+    def log(self, metrics: Mapping[str, float], step: int, videos: Mapping[str, Path] | None = None) -> None:
+        """`videos`: MP4 files logged to wandb with the metrics (the CSV holds numbers only)."""
         if self.csv is not None:
             self.csv.write({"step": step, **metrics})
         if self.wandb is not None and step > self._wandb_floor:
-            self.wandb.log(dict(metrics), step=step)
+            payload = dict(metrics)
+            if videos:
+                import wandb
+
+                payload.update({k: wandb.Video(str(p), format="mp4") for k, p in videos.items()})
+            self.wandb.log(payload, step=step)
             self._wandb_floor = step
             self._wandb_step_file.write_text(str(step))
 
