@@ -1,7 +1,14 @@
-"""Fetching MoCapAct's release archive, extracting it safely, and resolving checkpoints."""
+"""Fetching MoCapAct's release archive, extracting it safely, and resolving checkpoints.
+
+The archive comes through huggingface_hub's real hf_hub_download from a local server that answers
+like the Hub (tests/hub_server.py), into a Hugging Face cache in the test's folder.
+"""
 
 import gzip
 import io
+import os
+import subprocess
+import sys
 import tarfile
 import time
 from pathlib import Path
@@ -16,11 +23,14 @@ from footsteps.decoders import (
     resolve_checkpoint,
 )
 from footsteps.decoders.__main__ import main
+from footsteps.decoders.fetch import ARCHIVE_NAME, MOCAPACT_REPO
 from footsteps.decoders.testing import write_mocapact_checkpoint
+from hub_server import HubServer
 
 GENERAL = "multiclip_policy/full_dataset/model/model.ckpt"
 LOCOMOTION = "multiclip_policy/locomotion_dataset/model/model.ckpt"
-OFFLINE_URL = "http://127.0.0.1:9/multiclip_policy.tar.gz"  # discard port: refused at once
+OFFLINE = "http://127.0.0.1:9"  # a Hub endpoint on the discard port: refused at once
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def add_bytes(tar, name, data):
@@ -52,10 +62,37 @@ def checkpoints(tmp_path_factory):
     return {"general": general.read_bytes(), "locomotion": locomotion.read_bytes()}
 
 
+@pytest.fixture(scope="module")
+def server():
+    hub = HubServer()
+    yield hub
+    hub.close()
+
+
+class Hub:
+    """The server with an archive on it, and this test's Hugging Face cache."""
+
+    def __init__(self, server, cache):
+        self.server, self.cache = server, cache
+
+    def publish(self, archive: Path, etag: str | None = None) -> "Hub":
+        self.server.put(MOCAPACT_REPO, ARCHIVE_NAME, Path(archive).read_bytes(), etag=etag)
+        return self
+
+    @property
+    def where(self) -> dict:
+        return {"endpoint": self.server.endpoint, "hub_cache": self.cache}
+
+
 @pytest.fixture
-def release(tmp_path, checkpoints):
-    """The release archive's layout, with other files the loader must skip."""
-    return write_archive(
+def hub(server, tmp_path):
+    return Hub(server, tmp_path / "hf-cache")
+
+
+@pytest.fixture
+def release(tmp_path, checkpoints, hub):
+    """The release archive's layout, with other files the loader must skip, on the hub."""
+    archive = write_archive(
         tmp_path / "multiclip_policy.tar.gz",
         {
             "multiclip_policy/full_dataset/flags.txt": b"--model.config.embed_size=60\n",
@@ -64,6 +101,8 @@ def release(tmp_path, checkpoints):
             LOCOMOTION: checkpoints["locomotion"],
         },
     )
+    hub.publish(archive)
+    return hub
 
 
 def cache_files(cache):
@@ -72,20 +111,42 @@ def cache_files(cache):
 
 def test_fetch_extracts_and_validates_both(tmp_path, release):
     cache = tmp_path / "cache"
-    paths = fetch_decoders(cache, url=release.as_uri(), progress=False)
+    paths = fetch_decoders(cache, progress=False, **release.where)
     assert paths == {"general": cache / "general.ckpt", "locomotion": cache / "locomotion.ckpt"}
     assert load_decoder_checkpoint(paths["general"]).embed_size == 6
     assert load_decoder_checkpoint(paths["locomotion"]).embed_size == 4
     assert cache_files(cache) == ["general.ckpt", "locomotion.ckpt"]  # no archive, no partials
+    # the archive stays in the Hugging Face cache, under its SHA-256 (the Hub's ETag)
+    (blob,) = (release.cache / "models--microsoft--mocapact-models" / "blobs").iterdir()
+    assert blob.name == release.server.files[f"/{MOCAPACT_REPO}/resolve/main/{ARCHIVE_NAME}"][1]
 
 
 def test_fetch_skips_cached_files_unless_forced(tmp_path, release):
     cache = tmp_path / "cache"
-    fetch_decoders(cache, url=release.as_uri(), progress=False)
-    assert fetch_decoders(cache, url=OFFLINE_URL, progress=False)["general"].is_file()  # no network
+    fetch_decoders(cache, progress=False, **release.where)
+    offline = {**release.where, "endpoint": OFFLINE}
+    assert fetch_decoders(cache, progress=False, **offline)["general"].is_file()  # no network
     with pytest.raises(DecoderFetchError):
-        fetch_decoders(cache, url=OFFLINE_URL, force=True, progress=False)
-    assert fetch_decoders(cache, url=release.as_uri(), force=True, progress=False)["locomotion"].is_file()
+        fetch_decoders(cache, force=True, progress=False, **offline)
+    assert fetch_decoders(cache, force=True, progress=False, **release.where)["locomotion"].is_file()
+
+
+def test_archive_in_the_hub_cache_needs_no_network(tmp_path, release):
+    fetch_decoders(tmp_path / "first", progress=False, **release.where)
+    asked = len(release.server.requests)
+    paths = fetch_decoders(tmp_path / "second", progress=False, **{**release.where, "endpoint": OFFLINE})
+    assert load_decoder_checkpoint(paths["general"]).embed_size == 6
+    assert len(release.server.requests) == asked
+
+
+def test_a_corrupt_download_is_refused_and_deleted(tmp_path, release):
+    release.publish(tmp_path / "multiclip_policy.tar.gz", etag="0" * 64)  # the Hub's SHA-256 is another
+    cache = tmp_path / "cache"
+    with pytest.raises(DecoderFetchError, match=r"SHA-256 [0-9a-f]{64} is not the Hub's 0{64}"):
+        fetch_decoders(cache, progress=False, **release.where)
+    assert cache_files(cache) == []
+    blobs = release.cache / "models--microsoft--mocapact-models" / "blobs"
+    assert not any(p.is_file() for p in blobs.iterdir())  # the next fetch downloads it again
 
 
 BAD_ARCHIVES = {
@@ -98,32 +159,39 @@ BAD_ARCHIVES = {
 
 
 @pytest.mark.parametrize("case", sorted(BAD_ARCHIVES))
-def test_bad_archives_are_refused(tmp_path, case):
+def test_bad_archives_are_refused(tmp_path, hub, case):
     members, message = BAD_ARCHIVES[case]
-    archive = write_archive(tmp_path / "multiclip_policy.tar.gz", members)
+    hub.publish(write_archive(tmp_path / "multiclip_policy.tar.gz", members))
     cache = tmp_path / "cache"
     with pytest.raises(DecoderFetchError, match=message):
-        fetch_decoders(cache, url=archive.as_uri(), progress=False)
+        fetch_decoders(cache, progress=False, **hub.where)
     assert cache_files(cache) == []  # nothing half-written left behind
     assert not (tmp_path.parent / "evil.sh").exists()
 
 
 @pytest.mark.parametrize("content", [b"<html>404</html>", gzip.compress(b"not a tar at all" * 100)])
-def test_not_a_gzip_tar(tmp_path, content):
+def test_not_a_gzip_tar(tmp_path, hub, content):
     archive = tmp_path / "multiclip_policy.tar.gz"
     archive.write_bytes(content)
+    hub.publish(archive)
     with pytest.raises(DecoderFetchError, match="is not a readable gzip tar archive"):
-        fetch_decoders(tmp_path / "cache", url=archive.as_uri(), progress=False)
+        fetch_decoders(tmp_path / "cache", progress=False, **hub.where)
+
+
+def test_missing_file_on_the_hub(tmp_path, server):
+    with pytest.raises(DecoderFetchError, match="could not download .*404"):
+        fetch_decoders(tmp_path / "cache", endpoint=f"{server.endpoint}/elsewhere", hub_cache=tmp_path / "hf",
+                       progress=False)
 
 
 def test_offline_fails_fast_with_instructions(tmp_path):
     cache = tmp_path / "cache"
     start = time.monotonic()
     with pytest.raises(DecoderFetchError) as info:
-        resolve_checkpoint("locomotion", None, cache, url=OFFLINE_URL)
-    assert time.monotonic() - start < 5
+        resolve_checkpoint("locomotion", None, cache, endpoint=OFFLINE, hub_cache=tmp_path / "hf")
+    assert time.monotonic() - start < 5  # no retries with backoff
     message = str(info.value)
-    assert OFFLINE_URL in message
+    assert f"{OFFLINE}/{MOCAPACT_REPO}/resolve/main/{ARCHIVE_NAME}" in message
     assert str(cache / "general.ckpt") in message and str(cache / "locomotion.ckpt") in message
     assert GENERAL in message and LOCOMOTION in message
     assert "decoder.checkpoint=PATH" in message
@@ -141,24 +209,24 @@ def test_default_url_is_the_release():
 
 def test_explicit_path_wins(tmp_path, release):
     cache = tmp_path / "cache"
-    fetch_decoders(cache, url=release.as_uri(), progress=False)
+    fetch_decoders(cache, progress=False, **release.where)
     mine = tmp_path / "mine.ckpt"
     mine.write_bytes(b"anything")
-    assert resolve_checkpoint("general", str(mine), cache, url=OFFLINE_URL) == mine
+    assert resolve_checkpoint("general", str(mine), cache, endpoint=OFFLINE) == mine
 
 
 def test_explicit_missing_path_is_an_error(tmp_path):
     with pytest.raises(DecoderFetchError, match="nowhere.ckpt .*does not exist"):
-        resolve_checkpoint("general", tmp_path / "nowhere.ckpt", tmp_path, url=OFFLINE_URL)
+        resolve_checkpoint("general", tmp_path / "nowhere.ckpt", tmp_path, endpoint=OFFLINE)
 
 
 def test_cached_file_needs_no_network(tmp_path):
     (tmp_path / "general.ckpt").write_bytes(b"cached")
-    assert resolve_checkpoint("general", None, tmp_path, url=OFFLINE_URL) == tmp_path / "general.ckpt"
+    assert resolve_checkpoint("general", None, tmp_path, endpoint=OFFLINE) == tmp_path / "general.ckpt"
 
 
 def test_auto_fetch(tmp_path, release):
-    path = resolve_checkpoint("locomotion", None, tmp_path / "cache", url=release.as_uri())
+    path = resolve_checkpoint("locomotion", None, tmp_path / "cache", **release.where)
     assert load_decoder_checkpoint(path).embed_size == 4
 
 
@@ -186,7 +254,8 @@ def test_default_cache_dir(monkeypatch, tmp_path):
 
 def test_cli_fetch_and_info(tmp_path, release, capsys):
     cache = tmp_path / "cache"
-    assert main(["fetch", "--cache-dir", str(cache), "--url", release.as_uri()]) == 0
+    assert main(["fetch", "--cache-dir", str(cache), "--endpoint", release.server.endpoint,
+                 "--hub-cache", str(release.cache)]) == 0
     assert str(cache / "general.ckpt") in capsys.readouterr().out
     assert main(["info", str(cache / "general.ckpt")]) == 0
     out = capsys.readouterr().out
@@ -196,7 +265,18 @@ def test_cli_fetch_and_info(tmp_path, release, capsys):
 
 
 def test_cli_reports_errors(tmp_path, capsys):
-    assert main(["fetch", "--cache-dir", str(tmp_path), "--url", OFFLINE_URL]) == 1
+    assert main(["fetch", "--cache-dir", str(tmp_path), "--endpoint", OFFLINE, "--hub-cache", str(tmp_path / "hf")]) == 1
     assert "decoder.checkpoint=PATH" in capsys.readouterr().err
     assert main(["info", str(tmp_path / "missing.ckpt")]) == 1
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_hf_hub_offline_is_honoured(tmp_path):
+    """HF_HUB_OFFLINE=1 (read by huggingface_hub at import: a process of its own): the cache only,
+    and without the archive there, the manual-install message alone."""
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HUB_CACHE": str(tmp_path / "hf"), "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-m", "footsteps.decoders", "fetch", "--cache-dir", str(tmp_path / "c")],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 1
+    assert "HF_HUB_OFFLINE is set" in done.stderr and "decoder.checkpoint=PATH" in done.stderr
+    assert "Traceback" not in done.stderr

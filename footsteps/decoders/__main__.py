@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .checkpoint import DecoderCheckpoint, DecoderCheckpointError, load_decoder_checkpoint, normalization_std
-from .fetch import MOCAPACT_MODELS_URL, DecoderFetchError, default_cache_dir, fetch_decoders
+from .fetch import DecoderFetchError, default_cache_dir, fetch_decoders
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -25,7 +25,9 @@ def _parser() -> argparse.ArgumentParser:
     fetch = commands.add_parser("fetch", help="download MoCapAct's multi-clip policies into the cache")
     fetch.add_argument("--cache-dir", type=Path, default=None, help=f"default: $FOOTSTEPS_CACHE or {default_cache_dir()}")
     fetch.add_argument("--force", action="store_true", help="download again even if the files are cached")
-    fetch.add_argument("--url", default=MOCAPACT_MODELS_URL, help=argparse.SUPPRESS)
+    fetch.add_argument("--hub-cache", type=Path, default=None,
+                       help="Hugging Face cache for the downloaded archive (default: $HF_HUB_CACHE)")
+    fetch.add_argument("--endpoint", default=None, help=argparse.SUPPRESS)  # a Hub endpoint ($HF_ENDPOINT)
     fetch.set_defaults(command=_fetch)
     info = commands.add_parser("info", help="describe a decoder checkpoint")
     info.add_argument("path", type=Path)
@@ -39,7 +41,7 @@ def _program_name() -> str:
 
 
 def _fetch(args: argparse.Namespace) -> int:
-    paths = fetch_decoders(args.cache_dir, force=args.force, url=args.url)
+    paths = fetch_decoders(args.cache_dir, force=args.force, endpoint=args.endpoint, hub_cache=args.hub_cache)
     for name, path in paths.items():
         print(f"{name}: {path}")
     return 0

@@ -1,25 +1,30 @@
 """Download MoCapAct's released multi-clip policies and find decoder checkpoints.
 
-The release is one gzip tar, ``multiclip_policy.tar.gz`` (about 107 MB), in the model
-repository ``microsoft/mocapact-models``. We keep only its two Lightning checkpoints:
-``full_dataset`` (trained on all clips, "general") and ``locomotion_dataset``
-("locomotion"), as ``<cache>/general.ckpt`` and ``<cache>/locomotion.ckpt``.
-Every file is written as ``*.partial`` and renamed only once complete and validated,
-so an interrupted download never leaves a half file under the final name.
+The release is one gzip tar, ``multiclip_policy.tar.gz`` (about 107 MB), in the Hugging Face
+model repository ``microsoft/mocapact-models``. It is downloaded with ``huggingface_hub``'s
+``hf_hub_download``, into the Hugging Face cache (``$HF_HUB_CACHE``, default
+``~/.cache/huggingface/hub``): an interrupted download resumes, ``HF_HUB_OFFLINE=1`` uses the
+cache only, ``HF_TOKEN`` is sent, ``HF_ENDPOINT`` picks a mirror. Before the download one
+request without retries checks that the Hub answers, so that offline fails at once with
+instructions for installing the files by hand. The archive's SHA-256 is checked against the
+Hub's ETag of the file (an LFS file's ETag is its SHA-256).
+
+We keep only the archive's two Lightning checkpoints: ``full_dataset`` (trained on all clips,
+"general") and ``locomotion_dataset`` ("locomotion"), as ``<cache>/general.ckpt`` and
+``<cache>/locomotion.ckpt``. Every file is written as ``*.partial`` and renamed only once
+complete and validated, so an interruption never leaves a half file under the final name.
 """
 
 from __future__ import annotations
 
 import gzip
+import hashlib
 import os
+import re
 import shutil
-import socket
 import tarfile
-import urllib.error
-import urllib.request
 import zlib
 from pathlib import Path, PurePosixPath
-from typing import IO
 
 from tqdm import tqdm
 
@@ -31,19 +36,22 @@ __all__ = [
     "MOCAPACT_MODELS_URL",
     "cached_checkpoint_path",
     "default_cache_dir",
+    "download_archive",
     "extract_checkpoints",
     "fetch_decoders",
     "resolve_checkpoint",
 ]
 
-MOCAPACT_MODELS_URL = "https://huggingface.co/microsoft/mocapact-models/resolve/main/multiclip_policy.tar.gz"
+MOCAPACT_REPO = "microsoft/mocapact-models"
 ARCHIVE_NAME = "multiclip_policy.tar.gz"
+MOCAPACT_MODELS_URL = f"https://huggingface.co/{MOCAPACT_REPO}/resolve/main/{ARCHIVE_NAME}"
 ARCHIVE_MEMBERS = {
     "general": "multiclip_policy/full_dataset/model/model.ckpt",
     "locomotion": "multiclip_policy/locomotion_dataset/model/model.ckpt",
 }
 DOWNLOAD_TIMEOUT_S = 15.0
 _CHUNK = 1 << 20
+_SHA256 = re.compile(r"[0-9a-f]{64}")
 
 
 class DecoderFetchError(RuntimeError):
@@ -71,7 +79,8 @@ def resolve_checkpoint(
     path: str | Path | None,
     cache_dir: str | Path | None = None,
     auto_fetch: bool = True,
-    url: str = MOCAPACT_MODELS_URL,
+    endpoint: str | None = None,
+    hub_cache: str | Path | None = None,
 ) -> Path:
     """The checkpoint file to load: ``path`` if given, else the cached ``name``.
 
@@ -89,65 +98,112 @@ def resolve_checkpoint(
     if not auto_fetch:
         raise DecoderFetchError(
             f"decoder checkpoint {cached} is not there and auto-fetch is off.\n"
-            + manual_install_instructions(_cache(cache_dir), url)
+            + manual_install_instructions(_cache(cache_dir))
         )
-    return fetch_decoders(cache_dir, url=url)[name]
+    return fetch_decoders(cache_dir, endpoint=endpoint, hub_cache=hub_cache)[name]
 
 
 def fetch_decoders(
     cache_dir: str | Path | None = None,
     force: bool = False,
-    url: str = MOCAPACT_MODELS_URL,
+    endpoint: str | None = None,
+    hub_cache: str | Path | None = None,
     timeout: float = DOWNLOAD_TIMEOUT_S,
     progress: bool = True,
 ) -> dict[str, Path]:
-    """Download the release archive, extract and validate both checkpoints."""
+    """Download the release archive (or take it from the Hugging Face cache), extract and
+    validate both checkpoints. `endpoint`: a Hub endpoint (default: $HF_ENDPOINT or the Hub);
+    `hub_cache`: the Hugging Face cache folder (default: $HF_HUB_CACHE)."""
     cache = _cache(cache_dir)
     targets = {name: cache / f"{name}.ckpt" for name in ARCHIVE_MEMBERS}
     if not force and all(target.is_file() for target in targets.values()):
         return targets
     cache.mkdir(parents=True, exist_ok=True)
-    archive = cache / ARCHIVE_NAME
-    try:
-        download(url, archive, timeout=timeout, progress=progress)
-        return extract_checkpoints(archive, cache)
-    finally:
-        archive.unlink(missing_ok=True)  # only the two checkpoints are kept
+    archive = download_archive(cache, force=force, endpoint=endpoint, hub_cache=hub_cache, timeout=timeout,
+                               progress=progress)
+    return extract_checkpoints(archive, cache)
 
 
-def download(url: str, target: Path, timeout: float = DOWNLOAD_TIMEOUT_S, progress: bool = True) -> Path:
-    """Stream ``url`` to ``target`` (through ``target.partial``) with a progress bar."""
-    partial = target.with_name(target.name + ".partial")
-    try:
-        with urllib.request.urlopen(url, timeout=timeout) as response, partial.open("wb") as out:
-            _copy_with_progress(response, out, _content_length(response), target.name, progress)
-    except (urllib.error.URLError, socket.timeout, TimeoutError, ConnectionError) as err:
-        partial.unlink(missing_ok=True)
+def download_archive(
+    cache: Path,
+    force: bool = False,
+    endpoint: str | None = None,
+    hub_cache: str | Path | None = None,
+    timeout: float = DOWNLOAD_TIMEOUT_S,
+    progress: bool = True,
+) -> Path:
+    """The release archive in the Hugging Face cache, downloaded unless it is there already
+    (`force`: download again). `cache` is only named in the error messages."""
+    from huggingface_hub import get_hf_file_metadata, hf_hub_download, hf_hub_url, is_offline_mode
+    from huggingface_hub.errors import LocalEntryNotFoundError
+
+    where = dict(repo_id=MOCAPACT_REPO, filename=ARCHIVE_NAME, cache_dir=hub_cache, endpoint=endpoint)
+    if not force:
+        try:
+            return _checked(Path(hf_hub_download(**where, local_files_only=True)), None, cache)
+        except LocalEntryNotFoundError:
+            pass
+    url = hf_hub_url(MOCAPACT_REPO, ARCHIVE_NAME, endpoint=endpoint)
+    if is_offline_mode():
         raise DecoderFetchError(
-            f"could not download {url}: {_reason(err)}\n" + manual_install_instructions(target.parent, url)
-        ) from err
-    except BaseException:
-        partial.unlink(missing_ok=True)
-        raise
-    partial.replace(target)
-    return target
+            f"HF_HUB_OFFLINE is set and {ARCHIVE_NAME} is not in the Hugging Face cache.\n"
+            + manual_install_instructions(cache, url)
+        )
+    try:
+        # One request, no retries: offline, this fails now rather than after a minute of backoff.
+        etag = get_hf_file_metadata(url, timeout=timeout).etag
+        path = hf_hub_download(**where, force_download=force, etag_timeout=timeout,
+                               tqdm_class=None if progress else _SilentBar)
+    except _hub_errors() as err:
+        raise DecoderFetchError(
+            f"could not download {url}: {_reason(err)}\n" + manual_install_instructions(cache, url)
+        ) from None
+    return _checked(Path(path), etag, cache)
 
 
-def _content_length(response) -> int | None:
-    length = response.headers.get("Content-Length")
-    return int(length) if length and length.isdigit() else None
+def _hub_errors() -> tuple[type[BaseException], ...]:
+    import httpx
+    from huggingface_hub.errors import EntryNotFoundError, HfHubHTTPError, OfflineModeIsEnabled
+
+    return (HfHubHTTPError, EntryNotFoundError, OfflineModeIsEnabled, httpx.HTTPError, OSError)
 
 
-def _copy_with_progress(source: IO[bytes], out: IO[bytes], total: int | None, label: str, progress: bool) -> None:
-    with tqdm(total=total, unit="B", unit_scale=True, unit_divisor=1024, desc=label, disable=not progress) as bar:
-        while chunk := source.read(_CHUNK):
-            out.write(chunk)
-            bar.update(len(chunk))
+class _SilentBar(tqdm):
+    def __init__(self, *args, **kwargs):
+        kwargs["disable"] = True
+        super().__init__(*args, **kwargs)
+
+
+def _checked(path: Path, etag: str | None, cache: Path) -> Path:
+    """`path` if its SHA-256 is the Hub's: `etag`, or, for a file already in the cache, the
+    name of its blob (the Hugging Face cache names blobs by ETag). A mismatch deletes the blob,
+    so that the next fetch downloads it again."""
+    blob = path.resolve()
+    expected = next((e for e in (etag, blob.name) if e and _SHA256.fullmatch(e)), None)
+    if expected is None:
+        raise DecoderFetchError(
+            f"{path}: the Hub gave no SHA-256 for {ARCHIVE_NAME} (ETag {etag!r}), so it cannot be checked; "
+            "is HF_ENDPOINT a Hugging Face Hub?\n" + manual_install_instructions(cache)
+        )
+    digest = hashlib.sha256()
+    with blob.open("rb") as f:
+        while chunk := f.read(_CHUNK):
+            digest.update(chunk)
+    if digest.hexdigest() != expected:
+        blob.unlink(missing_ok=True)
+        raise DecoderFetchError(
+            f"{path}: SHA-256 {digest.hexdigest()} is not the Hub's {expected}: the download is corrupt "
+            "and was deleted; fetch again (python -m footsteps.decoders fetch)"
+        )
+    return path
 
 
 def _reason(err: BaseException) -> str:
-    reason = getattr(err, "reason", None) or err
-    return f"{type(err).__name__}: {reason}"
+    cause = err.__cause__ or err.__context__
+    text = f"{type(err).__name__}: {err}"
+    if cause is not None and str(cause) not in text:
+        text += f" ({type(cause).__name__}: {cause})"
+    return text
 
 
 def manual_install_instructions(cache: Path, url: str = MOCAPACT_MODELS_URL) -> str:
