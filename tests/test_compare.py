@@ -63,6 +63,9 @@ def test_compare_two_runs(sweep, tmp_path):
     for r in table:
         assert all(np.isfinite(float(r[label])) for label, _ in TABLE_JOINTS)
     assert len(rows(out / "table8_1_runs.csv")) == 8
+    spread = rows(out / "table8_1_spread.csv")  # one run per arch: no spread yet, but its rows
+    assert [(r["low_level_policy"], r["runs"]) for r in spread][:2] == [("Locomotion", "1"), ("Locomotion", "1")]
+    assert all(float(r[label]) == 0.0 for r in spread for label, _ in TABLE_JOINTS)
 
     # success per mode, per run and per arch
     success = rows(out / "success.csv")
@@ -77,6 +80,8 @@ def test_compare_two_runs(sweep, tmp_path):
             assert img.format == "PNG" and (np.asarray(img.convert("RGB")) != np.asarray(img.convert("RGB"))[0, 0]).any()
         assert f'href="{png}"' in html
     assert "Table 8.1" in html and "Locomotion" in html and "None" in html
+    assert "Locomotion (thesis)" in html and "None (thesis)" in html and "140.13" in html  # beside ours
+    assert "Locomotion (ours, 1 run)" in html and " ± " in html
     for run in runs:  # each run's own Figs 8.3 / 8.4, from its eval folder
         assert f"{run.name}/eval/plots/fig8_4_foot_phases.png" in html
     assert json.loads((out / "compare.json").read_text())["report"] == "compare.html"
@@ -90,8 +95,10 @@ def test_compare_sweep_reads_existing_evaluations(sweep, tmp_path):
             compare_runs(CompareConfig(runs=[str(run)], out_dir=str(tmp_path / run.name),
                                        evaluate=evaluate_settings()))
     stamps = {r: (r / "eval" / "metrics.json").stat().st_mtime_ns for r in find_sweep_runs(sweep)}
-    summary = compare_runs(CompareConfig(sweep=str(sweep), evaluate=evaluate_settings()))
+    summary = compare_runs(CompareConfig(sweep=str(sweep), evaluate=evaluate_settings(), curves="seeds",
+                                         smoothing_window=2))
     assert summary["out_dir"] == str(sweep / "compare")
+    assert "line style by seed" in (sweep / "compare" / "compare.html").read_text()
     assert (sweep / "compare" / "compare.html").is_file()
     assert {r["arch"] for r in summary["runs"]} == set(ARCHS)
     assert stamps == {r: (r / "eval" / "metrics.json").stat().st_mtime_ns for r in stamps}  # not re-run
@@ -108,3 +115,7 @@ def test_compare_bad_input(tmp_path):
         compare_runs(CompareConfig(sweep=str(tmp_path)))
     with pytest.raises(RunError, match="no complete runs"):
         compare_runs(CompareConfig(sweep=str(tmp_path), skip_incomplete=True))
+    with pytest.raises(ValueError, match="curves must be one of"):
+        compare_runs(CompareConfig(runs=[str(tmp_path / "job")], curves="bands"))
+    with pytest.raises(ValueError, match="smoothing_window must be >= 1"):
+        compare_runs(CompareConfig(runs=[str(tmp_path / "job")], smoothing_window=0))

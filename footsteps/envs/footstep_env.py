@@ -394,7 +394,9 @@ class FootstepEnv(EnvBase):
             self._camera = FollowCamera(self.hm.model, opts)
         data = self.physics.datas[env_index]
         heading = float(self.episode.footsteps[env_index, 0, 3])  # footstep 0: the spawn heading
-        return self._camera.frame(data, data.xpos[self.hm.root_body], heading)
+        plan = torch.as_tensor(self.episode.footsteps[env_index]).cpu().numpy()  # the whole plan
+        return self._camera.frame(data, data.xpos[self.hm.root_body], heading, plan,
+                                  int(self.episode.reached[env_index]))
 
     def _close_camera(self) -> None:
         camera, self._camera = self._camera, None

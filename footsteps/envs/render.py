@@ -5,6 +5,8 @@ root (lookat = root position) at a fixed distance, elevation and azimuth, by def
 to the walker's heading at spawn (azimuth 90: a side view). FootstepEnv.render() uses it, so
 TorchRL's PixelRenderTransform and VideoRecorder record the env unchanged. Without a working
 OpenGL backend (MUJOCO_GL=egl or osmesa) creating the renderer raises RenderUnavailable.
+Every footstep of the plan is drawn as a flat disc on the ground (green once reached), so a video
+shows the whole plan and not only the T1 and T2 markers of the model.
 """
 
 from __future__ import annotations
@@ -31,6 +33,22 @@ class RenderOptions:
     relative_azimuth: bool = True  # False: azimuth in the world frame
     shadows: bool = False  # off: about 5x faster with software (llvmpipe) EGL
     reflections: bool = False
+
+
+PLAN_RGBA = {True: (0.2, 0.75, 0.3, 0.55), False: (0.95, 0.95, 0.95, 0.55)}  # reached, ahead
+PLAN_DISC = (0.07, 0.002)  # radius, half height [m]
+
+
+def add_plan_markers(scene: mujoco.MjvScene, footsteps: np.ndarray, reached: int) -> None:
+    """Add the plan's footsteps ([S, >= 3] x, y, z) to `scene` as discs; the first `reached` green."""
+    for k, step in enumerate(np.asarray(footsteps, dtype=np.float64)):
+        if scene.ngeom >= scene.maxgeom:
+            return
+        pos = np.array([step[0], step[1], step[2] + PLAN_DISC[1] + 0.001])
+        mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_CYLINDER,
+                            np.array([PLAN_DISC[0], PLAN_DISC[1], 0.0]), pos, np.eye(3).ravel(),
+                            np.array(PLAN_RGBA[k < reached], dtype=np.float32))
+        scene.ngeom += 1
 
 
 def _even(n: int) -> int:
@@ -71,14 +89,17 @@ class FollowCamera:
         self.camera.distance = float(options.distance)
         self.camera.elevation = float(options.elevation)
 
-    def frame(self, data: mujoco.MjData, lookat: np.ndarray, spawn_heading: float) -> np.ndarray:
-        """[H, W, 3] uint8 RGB of `data` seen from the follow camera."""
+    def frame(self, data: mujoco.MjData, lookat: np.ndarray, spawn_heading: float,
+              plan: np.ndarray | None = None, reached: int = 0) -> np.ndarray:
+        """[H, W, 3] uint8 RGB of `data` seen from the follow camera, with `plan`'s footsteps."""
         azimuth = float(self.options.azimuth)
         if self.options.relative_azimuth:
             azimuth += math.degrees(spawn_heading)
         self.camera.azimuth = azimuth
         self.camera.lookat[:] = lookat
         self.renderer.update_scene(data, camera=self.camera)
+        if plan is not None:
+            add_plan_markers(self.renderer.scene, plan, reached)
         return self.renderer.render().copy()
 
     def close(self) -> None:

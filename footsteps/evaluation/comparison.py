@@ -3,8 +3,11 @@
 For each run the evaluation in <run>/eval/metrics.json is read, or made first (with the
 compare config's `evaluate` settings) where there is none. Outputs (out_dir): compare.html,
 table8_1.csv (one block per architecture: the mean over its runs of each run's maximum),
-table8_1_runs.csv (per run), success.csv (per run and mode) and success_by_arch.csv, and the
-figures learning_curves.png (Fig 8.2, every run) and success.png.
+table8_1_spread.csv (their std over the runs), table8_1_runs.csv (per run), success.csv (per run
+and mode) and success_by_arch.csv, and the figures learning_curves.png (Fig 8.2: per
+architecture the mean ± std over its runs, or one line per run with curves=seeds; smoothed over
+smoothing_window updates) and success.png. The HTML Table 8.1 shows the thesis's values beside
+ours.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ log = logging.getLogger("footsteps.compare")
 
 ARCH_ORDER = ("general", "locomotion", "simple")  # the thesis's Table 8.1 order
 ARCH_COLORS = {"simple": "tab:red", "locomotion": "tab:blue", "general": "tab:green"}
+CURVE_MODES = ("band", "seeds")
 SUCCESS_METRICS = ("plan_fraction", "fall_rate", "footsteps_reached", "episode_length",
                    "touchdown_distance", "reward")
 
@@ -62,12 +66,21 @@ def _labels(entries: list[dict]) -> None:
             e["label"] = f"{e['label']} ({Path(e['run']).name})"
 
 
-def _mean_block(blocks: list[dict]) -> dict:
+def _reduce_block(blocks: list[dict], reduce) -> dict:
     return {
-        q: {leg: {c: float(np.mean([b[q][leg][c] for b in blocks])) for c, _ in TABLE_JOINTS}
+        q: {leg: {c: float(reduce([b[q][leg][c] for b in blocks])) for c, _ in TABLE_JOINTS}
             for leg, _ in LEGS}
         for q, _ in QUANTITIES
     }
+
+
+def _mean_block(blocks: list[dict]) -> dict:
+    return _reduce_block(blocks, np.mean)
+
+
+def _std_block(blocks: list[dict]) -> dict:
+    """The spread over runs (population std: 0 for one run)."""
+    return _reduce_block(blocks, np.std)
 
 
 def _mean_or_none(values):
@@ -100,6 +113,10 @@ def compare_runs(cfg) -> dict:
         paths += [str(p) for p in find_sweep_runs(cfg.sweep)]
     if not paths:
         raise RunError("nothing to compare: pass runs=[RUN_A,RUN_B,...] or sweep=MULTIRUN_DIR")
+    if cfg.curves not in CURVE_MODES:
+        raise ValueError(f"curves must be one of {CURVE_MODES} (got {cfg.curves!r})")
+    if cfg.smoothing_window < 1:
+        raise ValueError(f"smoothing_window must be >= 1 update (got {cfg.smoothing_window}); 1: no smoothing")
     checked = []
     for p in paths:  # every path checked before any (slow) evaluation
         try:
@@ -128,9 +145,13 @@ def compare_runs(cfg) -> dict:
     modes = [m for m in EVAL_MODES if any(m in e["metrics"]["modes"] for e in entries)]
 
     # Table 8.1: one block per architecture (mean over its runs), and per run.
-    blocks = {a: _mean_block([e["metrics"]["table_8_1"] for e in entries if e["arch"] == a]) for a in archs}
-    t81_rows = sorted((row for a in archs for row in table_rows(blocks[a], ARCH_LABELS.get(a, a))),
-                      key=lambda r: [q for q, _ in QUANTITIES].index(r["quantity"]))  # stable
+    arch_tables = {a: [e["metrics"]["table_8_1"] for e in entries if e["arch"] == a] for a in archs}
+    blocks = {a: _mean_block(arch_tables[a]) for a in archs}
+    spreads = {a: _std_block(arch_tables[a]) for a in archs}
+    by_quantity = lambda r: [q for q, _ in QUANTITIES].index(r["quantity"])  # noqa: E731 (a stable sort)
+    t81_rows = sorted((row for a in archs for row in table_rows(blocks[a], ARCH_LABELS.get(a, a))), key=by_quantity)
+    t81_spread_rows = sorted(({**row, "runs": len(arch_tables[a])} for a in archs
+                              for row in table_rows(spreads[a], ARCH_LABELS.get(a, a))), key=by_quantity)
     t81_run_rows = [{"run": e["label"], **row} for e in entries
                     for row in table_rows(e["metrics"]["table_8_1"], ARCH_LABELS.get(e["arch"], e["arch"]))]
 
@@ -153,15 +174,24 @@ def compare_runs(cfg) -> dict:
 
     # Figures.
     curves = {e["label"]: read_curves(run_folder.metrics_file(e["run"])) for e in entries}
-    colors = {e["label"]: ARCH_COLORS.get(e["arch"]) for e in entries}
+    if cfg.curves == "band":
+        curve_args = dict(groups={a: [e["label"] for e in entries if e["arch"] == a] for a in archs},
+                          colors={a: ARCH_COLORS.get(a) for a in archs})
+        curve_title = "Fig 8.2: mean episode length and reward vs env steps, per architecture"
+    else:
+        seeds = sorted({e["seed"] for e in entries})
+        curve_args = dict(colors={e["label"]: ARCH_COLORS.get(e["arch"]) for e in entries},
+                          styles={e["label"]: plots.SEED_STYLES[seeds.index(e["seed"]) % len(plots.SEED_STYLES)]
+                                  for e in entries})
+        curve_title = "Fig 8.2: mean episode length and reward vs env steps, every run"
     paths_png = {
         "learning_curves": plots.plot_learning_curves(
-            curves, out / "learning_curves.png", colors=colors,
-            title="Fig 8.2: mean episode length and reward vs env steps, all runs"),
+            curves, out / "learning_curves.png", window=cfg.smoothing_window, title=curve_title, **curve_args),
         "success": _plot_success(arch_rows, archs, modes, out / "success.png"),
     }
 
     write_csv(out / "table8_1.csv", t81_rows)
+    write_csv(out / "table8_1_spread.csv", t81_spread_rows)
     write_csv(out / "table8_1_runs.csv", t81_run_rows)
     write_csv(out / "success.csv", success_rows)
     write_csv(out / "success_by_arch.csv", arch_rows)
@@ -173,11 +203,17 @@ def compare_runs(cfg) -> dict:
     sections = [
         ("Runs", report.table(run_rows, left=("run", "arch", "folder"))),
         ("Table 8.1: leg joint torques and speeds during forward walking",
-         '<p class="note">Per architecture: the mean over its runs of each run\'s maximum. '
-         "Per run: table8_1_runs.csv.</p>"
-         + report.table81({ARCH_LABELS.get(a, a): blocks[a] for a in archs})),
-        ("Fig 8.2: learning curves", report.figure(paths_png["learning_curves"], out,
-                                                   "Every run; colour by architecture.")),
+         '<p class="note">Per architecture: the mean ± std over its runs of each run\'s maximum '
+         "(table8_1.csv, table8_1_spread.csv; per run: table8_1_runs.csv), and in grey the "
+         "thesis's own values.</p>"
+         + report.table81({ARCH_LABELS.get(a, a): blocks[a] for a in archs},
+                          spreads={ARCH_LABELS.get(a, a): spreads[a] for a in archs},
+                          runs={ARCH_LABELS.get(a, a): len(arch_tables[a]) for a in archs})),
+        ("Fig 8.2: learning curves", report.figure(
+            paths_png["learning_curves"], out,
+            ("Per architecture: the mean over its runs, with a band of ± one std; colour by architecture."
+             if cfg.curves == "band" else "Every run: colour by architecture, line style by seed.")
+            + (f" Moving average over {cfg.smoothing_window} updates." if cfg.smoothing_window > 1 else ""))),
         ("Success per walking mode",
          report.figure(paths_png["success"], out, "Mean over runs of each architecture.")
          + "<h3>Per architecture</h3>"
@@ -191,6 +227,7 @@ def compare_runs(cfg) -> dict:
         "archs": archs,
         "modes": modes,
         "table_8_1": {a: blocks[a] for a in archs},
+        "table_8_1_std": {a: spreads[a] for a in archs},
         "success_by_arch": arch_rows,
         "plots": {k: p.name for k, p in paths_png.items()},
         "report": "compare.html",
@@ -220,21 +257,23 @@ def _per_run_figures(entries: list[dict], out: Path) -> str:
 def _plot_success(arch_rows: list[dict], archs: list[str], modes: list[str], path) -> Path:
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(max(8, 1.6 * len(modes) + 4), 3.8))
+    fig, axes = plt.subplots(1, 2, figsize=(max(8, 1.6 * len(modes) + 4), 4.2))
     width = 0.8 / max(len(archs), 1)
     x = np.arange(len(modes))
-    for ax, key, title in ((axes[0], "plan_fraction", "fraction of the plan completed"),
-                           (axes[1], "fall_rate", "fall rate")):
+    for ax, key, title, ylabel in ((axes[0], "plan_fraction", "fraction of the plan completed", "fraction of the plan"),
+                                   (axes[1], "fall_rate", "fall rate", "fraction of episodes")):
         for k, arch in enumerate(archs):
             values = []
             for mode in modes:
                 row = next((r for r in arch_rows if r["arch"] == arch and r["mode"] == mode), None)
                 values.append(np.nan if row is None or row[key] is None else row[key])
-            ax.bar(x - 0.4 + width * (k + 0.5), values, width, label=arch, color=ARCH_COLORS.get(arch))
+            bars = ax.bar(x - 0.4 + width * (k + 0.5), values, width, label=arch, color=ARCH_COLORS.get(arch))
+            plots.label_bars(ax, bars, values)
+        ax.axhline(0, color="0.3", lw=0.8)
         ax.set_xticks(x, modes, fontsize=8)
-        ax.set_ylim(0, 1.05)
+        ax.set_ylim(0, 1.15)
+        ax.set_ylabel(ylabel)
         ax.set_title(title)
         ax.grid(axis="y", alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
+    plots.figure_legend(fig, axes[0])
     return plots._save(fig, path)

@@ -27,7 +27,12 @@ th { background: #f2f2f2; } td.l, th.l { text-align: left; }
 figure { margin: 1em 0; } figcaption { font-size: 0.85em; color: #555; }
 img { max-width: 100%; border: 1px solid #eee; } video { max-width: 100%; }
 .note { color: #666; font-size: 0.9em; } code { background: #f4f4f4; padding: 0 3px; }
+tr.ref td { color: #777; font-style: italic; background: #fafafa; }
 """
+
+# Columns that hold counts: shown as integers (a mean over runs keeps its decimals).
+COUNT_COLUMNS = {"runs", "seed", "eval seed", "frames", "episodes", "max_steps", "num_envs", "steps",
+                 "start_step", "end_step", "segments"}
 
 
 def esc(value) -> str:
@@ -50,7 +55,8 @@ def fmt(value, digits: int = 3) -> str:
 
 def table(rows: list[dict], columns: list[str] | None = None, left: tuple[str, ...] = (),
           digits: int = 3) -> str:
-    """An HTML table of dict rows; columns named in `left` are left-aligned text."""
+    """An HTML table of dict rows; columns named in `left` are left-aligned text, counts
+    (COUNT_COLUMNS) whole numbers."""
     if not rows:
         return '<p class="note">(no rows)</p>'
     columns = columns or list(rows[0])
@@ -58,14 +64,29 @@ def table(rows: list[dict], columns: list[str] | None = None, left: tuple[str, .
     body = []
     for row in rows:
         cells = "".join(
-            f'<td class="{"l" if c in left else ""}">{fmt(row.get(c), digits)}</td>' for c in columns
+            f'<td class="{"l" if c in left else ""}">{fmt(_count(row.get(c)) if c in COUNT_COLUMNS else row.get(c), digits)}</td>'
+            for c in columns
         )
         body.append(f"<tr>{cells}</tr>")
     return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
 
 
-def table81(blocks: dict[str, dict], digits: int = 2) -> str:
-    """Thesis Table 8.1 layout: per quantity, one row per (low-level policy, leg)."""
+def _count(value):
+    """A whole-numbered float (JSON and CSV make counts floats) as an int; others unchanged."""
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        return int(value)
+    return value
+
+
+def table81(blocks: dict[str, dict], digits: int = 2, spreads: dict[str, dict] | None = None,
+            runs: dict[str, int] | None = None, thesis: bool = True) -> str:
+    """Thesis Table 8.1 layout: per quantity, one row per (low-level policy, leg).
+
+    `spreads` ({name: block}): the std over runs, shown as mean ± std ("n runs" from `runs`);
+    `thesis`: the thesis's own values follow each policy's rows (footsteps.evaluation.thesis_table).
+    """
+    from footsteps.evaluation.thesis_table import thesis_block
+
     cols = [label for label, _ in TABLE_JOINTS]
     parts = []
     for quantity, title in QUANTITIES:
@@ -74,10 +95,22 @@ def table81(blocks: dict[str, dict], digits: int = 2) -> str:
         )
         rows = []
         for name, block in blocks.items():
+            spread = (spreads or {}).get(name)
+            count = (runs or {}).get(name)
+            label = f"{name} (ours, {count} run{'s' if count != 1 else ''})" if count else f"{name} (ours)"
             for k, (leg, _) in enumerate(LEGS):
-                first = f'<td class="l" rowspan="{len(LEGS)}">{esc(name)}</td>' if k == 0 else ""
-                vals = "".join(f"<td>{fmt(block[quantity][leg][c], digits)}</td>" for c in cols)
+                first = f'<td class="l" rowspan="{len(LEGS)}">{esc(label)}</td>' if k == 0 else ""
+                vals = "".join(
+                    f"<td>{fmt(block[quantity][leg][c], digits)}"
+                    + (f" ± {fmt(spread[quantity][leg][c], digits)}" if spread else "") + "</td>"
+                    for c in cols
+                )
                 rows.append(f'<tr>{first}<td class="l">{leg}</td>{vals}</tr>')
+            reference = thesis_block(name) if thesis else None
+            for k, (leg, _) in enumerate(LEGS if reference else ()):
+                first = f'<td class="l" rowspan="{len(LEGS)}">{esc(name)} (thesis)</td>' if k == 0 else ""
+                vals = "".join(f"<td>{fmt(reference[quantity][leg][c], digits)}</td>" for c in cols)
+                rows.append(f'<tr class="ref">{first}<td class="l">{leg}</td>{vals}</tr>')
         parts.append(
             f"<h3>{esc(title)}</h3><table><thead><tr>{head}</tr></thead>"
             f"<tbody>{''.join(rows)}</tbody></table>"

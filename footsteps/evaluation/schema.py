@@ -37,6 +37,7 @@ class VideoConfig:
     max_frames: Optional[int] = None  # None: the whole first episode of each mode
     shadows: bool = RenderOptions.shadows  # off: about 5x faster with software (llvmpipe) EGL
     reflections: bool = RenderOptions.reflections
+    overlay: bool = True  # mode, step and footsteps reached written on every frame
     camera: CameraConfig = field(default_factory=CameraConfig)
 
 
@@ -66,6 +67,11 @@ class CompareConfig:
     out_dir: Optional[str] = None  # None: <sweep>/compare, else ./compare
     reevaluate: bool = False  # evaluate again even where <run>/eval/metrics.json exists
     skip_incomplete: bool = False  # leave out (with a warning) runs without a checkpoint
+    curves: str = "band"  # Fig 8.2: band (per architecture, mean ± std over its runs) | seeds (every run)
+    # Fig 8.2's trailing moving average, in logged updates (1: none). The thesis plots 500
+    # samples per point; at the paper's 57,600 frames per update, one update holds about 57,600 /
+    # (mean episode length) episodes.
+    smoothing_window: int = 1
     # How runs without an evaluation are evaluated (written to <run>/eval as usual).
     evaluate: EvaluateConfig = field(
         default_factory=lambda: EvaluateConfig(run="", video=False, wandb=False)

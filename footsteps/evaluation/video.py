@@ -8,6 +8,9 @@ an H.264 MP4 (VideoRecorder's own loggers need torchvision's writer; imageio-ffm
 The recorder is fed from the rollout rather than appended to the env: on a batched env every
 partial reset of another simulation would record env 0's frame once more.
 
+Each frame carries a small text overlay (VideoConfig.overlay): the plan's mode, the step and the
+footsteps reached out of the plan's, read from the same output's published task state.
+
 Without a working OpenGL backend (MUJOCO_GL=egl, osmesa) or without imageio, the video is
 skipped and `EpisodeVideo.message` says why.
 """
@@ -35,6 +38,30 @@ def render_options(cfg) -> dict:
         **{f.name: getattr(cfg.camera, f.name) for f in dataclasses.fields(cfg.camera)},
         "shadows": bool(cfg.shadows), "reflections": bool(cfg.reflections),
     }
+
+
+def overlay_text(output, step: int) -> str:
+    """"<plan mode>  step <t>  footsteps <reached>/<plan length>" of env 0 in a reset or step output."""
+    from footsteps.task.planner import PLAN_MODES
+
+    task = output.get("task")
+    mode = PLAN_MODES[int(task.get("mode").reshape(-1)[0])]
+    plan = int(task.get("plan").shape[-2])
+    reached = int(output.get("footsteps_reached").reshape(-1)[0])
+    return f"{mode}  step {step}  footsteps {reached}/{plan}"
+
+
+def draw_overlay(frame: np.ndarray, text: str) -> np.ndarray:
+    """`text` in white on a dark box at the frame's top left ([H, W, 3] uint8 in and out)."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    image = Image.fromarray(np.ascontiguousarray(frame))
+    draw = ImageDraw.Draw(image, "RGBA")
+    font = ImageFont.load_default(size=max(10, image.height // 28))
+    left, top, right, bottom = draw.textbbox((6, 4), text, font=font)
+    draw.rectangle((left - 4, top - 3, right + 4, bottom + 3), fill=(0, 0, 0, 150))
+    draw.text((6, 4), text, fill=(255, 255, 255, 255), font=font)
+    return np.asarray(image)
 
 
 class Mp4Sink:
@@ -67,6 +94,7 @@ class EpisodeVideo:
         self.frame_skip = max(1, int(cfg.frame_skip))
         self.fps = 1.0 / (control_timestep * self.frame_skip)
         self.max_frames = cfg.max_frames
+        self.overlay = bool(getattr(cfg, "overlay", True))
         self.pixels = self.recorder = None
         self.message: str | None = None  # why there is no video
 
@@ -111,8 +139,10 @@ class EpisodeVideo:
         if self.recording and step % self.frame_skip == 0:
             from tensordict import TensorDict
 
-            frame = torch.as_tensor(np.asarray(output.get_non_tensor("pixels")))
-            self.recorder(TensorDict({"pixels": frame}, batch_size=[]))
+            frame = np.asarray(output.get_non_tensor("pixels"))
+            if self.overlay:
+                frame = draw_overlay(frame, overlay_text(output, step))
+            self.recorder(TensorDict({"pixels": torch.as_tensor(frame)}, batch_size=[]))
 
     def stop(self) -> None:
         """No more frames: the env stops rendering."""
