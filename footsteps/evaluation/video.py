@@ -61,7 +61,7 @@ def draw_overlay(frame: np.ndarray, text: str) -> np.ndarray:
     left, top, right, bottom = draw.textbbox((6, 4), text, font=font)
     draw.rectangle((left - 4, top - 3, right + 4, bottom + 3), fill=(0, 0, 0, 150))
     draw.text((6, 4), text, fill=(255, 255, 255, 255), font=font)
-    return np.asarray(image)
+    return np.array(image)  # a writable copy (torch.as_tensor warns on a read-only array)
 
 
 class Mp4Sink:
