@@ -25,6 +25,15 @@ drift and is what the targets are checked on.
     python benchmarks/env_throughput.py            # ~2-3 min on a 2-core machine
     python benchmarks/env_throughput.py --quick    # ~20 s, rough numbers
     python benchmarks/env_throughput.py --profile  # also cProfile our env at 64 envs
+
+--baseline DIR compares this checkout's env with the same env of another checkout (e.g. a
+worktree of main) instead: each runs in a worker process (benchmarks/env_worker.py), and they
+take turns, window by window, order alternating, so they never compete for the cores and load
+drift hits both alike. It prints both rates and the ratio this / baseline per num_envs, of
+wall-clock steps/s and of steps per CPU second (the process's CPU time, all its threads): on a
+machine other processes keep busy, the second is the steadier measure of the code's own cost.
+
+    python benchmarks/env_throughput.py --baseline /path/to/main --pairs 12
 """
 
 from __future__ import annotations
@@ -180,6 +189,58 @@ def paired_ratio(a, b, pairs: int, seconds: float) -> list[float]:
     return ratios
 
 
+def paired_checkouts(baseline: str, num_envs: list[int], threads: int, pairs: int,
+                     seconds: float) -> None:
+    """This checkout's env against the baseline checkout's, in worker processes taking turns."""
+    worker = os.path.join(ROOT, "benchmarks", "env_worker.py")
+    checkouts = {"this": ROOT, "baseline": os.path.abspath(baseline)}
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"paired checkouts: this = {checkouts['this']}, baseline = {checkouts['baseline']}; "
+          f"{CORES} cores, {threads} physics threads; {pairs} window pairs x {seconds:g} s, order "
+          f"alternating; load average at start {load:.2f} (1 min)")
+    header = (f"{'num_envs':>8} {'this steps/s':>13} {'baseline':>9} {'this / baseline':>16} "
+              f"{'[IQR]':>13} {'per CPU s: this / baseline':>27} {'[IQR]':>13}")
+    print(header)
+    print("-" * len(header))
+    for n in num_envs:
+        procs = {}
+        for name, path in checkouts.items():
+            procs[name] = subprocess.Popen(
+                [sys.executable, worker, str(n), str(threads)], cwd=path, text=True,
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=dict(os.environ, PYTHONPATH=path),
+            )
+        for name, proc in procs.items():
+            ready = proc.stdout.readline().split()
+            if not ready or ready[0] != "ready":
+                raise RuntimeError(f"the {name} env worker failed to start (num_envs={n})")
+            if not ready[1].startswith(checkouts[name]):
+                raise RuntimeError(f"the {name} worker imported {ready[1]}, not its checkout's footsteps")
+        rates = {name: [] for name in procs}
+        ratios, cpu_ratios = [], []
+        for k in range(pairs):
+            pair, per_cpu = {}, {}
+            for name in (("this", "baseline") if k % 2 == 0 else ("baseline", "this")):
+                procs[name].stdin.write(f"{seconds}\n")
+                procs[name].stdin.flush()
+                steps, elapsed, _, cpu = procs[name].stdout.readline().split()
+                pair[name] = int(steps) / float(elapsed)
+                per_cpu[name] = int(steps) / float(cpu)
+                rates[name].append(pair[name])
+            ratios.append(pair["this"] / pair["baseline"])
+            cpu_ratios.append(per_cpu["this"] / per_cpu["baseline"])
+        for proc in procs.values():
+            proc.stdin.write("\n")
+            proc.stdin.flush()
+            proc.wait()
+        q1, med, q3 = np.percentile(ratios, [25, 50, 75])
+        c1, cmed, c3 = np.percentile(cpu_ratios, [25, 50, 75])
+        print(f"{n:8d} {statistics.median(rates['this']):13,.0f} "
+              f"{statistics.median(rates['baseline']):9,.0f} {med:16.3f} {f'[{q1:.3f}-{q3:.3f}]':>13} "
+              f"{cmed:27.3f} {f'[{c1:.3f}-{c3:.3f}]':>13}", flush=True)
+    if hasattr(os, "getloadavg"):
+        print(f"load average at the end {os.getloadavg()[0]:.2f} (1 min; the benchmark adds up to {threads})")
+
+
 # ---------------------------------------------------------------------------------------------
 # Memory (in a fresh process) and profile.
 # ---------------------------------------------------------------------------------------------
@@ -273,6 +334,8 @@ def main(argv=None) -> None:
                         "without recompiling)")
     p.add_argument("--profile", action="store_true", help="cProfile our env at the largest num_envs")
     p.add_argument("--profile-steps", type=int, default=300)
+    p.add_argument("--baseline", default=None, metavar="DIR",
+                   help="compare this checkout's env with the checkout DIR's (paired, see above)")
     p.add_argument("--rss-child", type=int, default=None, help=argparse.SUPPRESS)
     p.add_argument("--profile-child", type=int, default=None, help=argparse.SUPPRESS)
     p.add_argument("--rss-steps", type=int, default=300, help=argparse.SUPPRESS)
@@ -285,6 +348,11 @@ def main(argv=None) -> None:
         profile_ours(args.profile_child, args.threads, args.profile_steps, top=30)
         return
 
+    if args.baseline is not None:
+        pairs = args.pairs if args.pairs is not None else (3 if args.quick else 8)
+        seconds = args.pair_seconds if args.pair_seconds is not None else (0.3 if args.quick else 1.0)
+        paired_checkouts(args.baseline, args.num_envs, args.threads, pairs, seconds)
+        return
     seconds = args.seconds if args.seconds is not None else (0.4 if args.quick else 2.2)
     repeats = args.repeats if args.repeats is not None else (2 if args.quick else 4)
     warmup = 3 if args.quick else args.warmup

@@ -1,23 +1,27 @@
 """Rotation maths, the project's one copy: quaternions (w, x, y, z, MuJoCo's order) and yaw.
 
 Poses of footsteps, boxes and targets are (x, y, z, yaw) rows; the functions on them rotate
-about the world z axis only. Quaternion helpers take numpy arrays; `yaw_quat` also takes torch
-tensors (the reward terms), so both sides use the same formula.
+about the world z axis only. Every function takes numpy arrays or torch tensors and returns the
+same kind (footsteps.array_namespace): numpy at episode starts and in analysis, torch on the
+env's device every control step and in the reward terms, so both sides use the same formula.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 
+from footsteps.array_namespace import asarray, namespace
 
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+
+def quat_mul(a, b):
     """Hamilton product a * b of quaternions [..., 4]."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
+    xp = namespace(a, b)
+    a, b = asarray(a, xp), asarray(b, xp)
+    aw, ax, ay, az = xp.moveaxis(a, -1, 0)
+    bw, bx, by, bz = xp.moveaxis(b, -1, 0)
+    return xp.stack(
         [
             aw * bw - ax * bx - ay * by - az * bz,
             aw * bx + ax * bw + ay * bz - az * by,
@@ -28,23 +32,19 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
-def quat_conj(q: np.ndarray) -> np.ndarray:
+def quat_conj(q):
     """The inverse of unit quaternions [..., 4]."""
-    return np.asarray(q) * np.array([1.0, -1.0, -1.0, -1.0])
+    xp = namespace(q)
+    q = asarray(q, xp)
+    return xp.concatenate([q[..., :1], -q[..., 1:]], axis=-1)
 
 
 def yaw_quat(yaw):
-    """Unit quaternions [..., 4] of rotations by `yaw` [...] about the world z axis.
-
-    A torch tensor gives a tensor (the orient reward), anything else a numpy array.
-    """
-    torch = sys.modules.get("torch")  # not imported here: the task code runs without it
-    if torch is not None and isinstance(yaw, torch.Tensor):
-        zero = torch.zeros_like(yaw)
-        return torch.stack((torch.cos(yaw / 2), zero, zero, torch.sin(yaw / 2)), dim=-1)
-    yaw = np.asarray(yaw, dtype=float)
-    zero = np.zeros_like(yaw)
-    return np.stack([np.cos(yaw / 2), zero, zero, np.sin(yaw / 2)], axis=-1)
+    """Unit quaternions [..., 4] of rotations by `yaw` [...] about the world z axis."""
+    xp = namespace(yaw)
+    yaw = asarray(yaw, xp) if xp is not np else np.asarray(yaw, dtype=float)
+    zero = xp.zeros_like(yaw)
+    return xp.stack([xp.cos(yaw / 2), zero, zero, xp.sin(yaw / 2)], axis=-1)
 
 
 def yaw_times(yaw: float, q) -> tuple[float, float, float, float]:
@@ -55,28 +55,29 @@ def yaw_times(yaw: float, q) -> tuple[float, float, float, float]:
     return (c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w)
 
 
-def quat_yaw(q: np.ndarray) -> np.ndarray:
+def quat_yaw(q):
     """The heading (rotation about z) of quaternions [..., 4]; exact for pure-yaw rotations."""
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    xp = namespace(q)
+    w, x, y, z = xp.moveaxis(asarray(q, xp), -1, 0)
+    return xp.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
+def wrap_angle(angle):
     """Wrap angles to [-pi, pi)."""
-    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+    return (asarray(angle, namespace(angle)) + np.pi) % (2 * np.pi) - np.pi
 
 
-def rotate_poses(poses: np.ndarray, yaw: np.ndarray, shift_xy: np.ndarray | float = 0.0) -> np.ndarray:
+def rotate_poses(poses, yaw, shift_xy=None):
     """Poses [..., K, 4] rotated by yaw [..., 1] about z, x and y then shifted by [..., 1, 2]."""
-    cos, sin = np.cos(yaw), np.sin(yaw)
+    xp = namespace(poses, yaw)
+    cos, sin = xp.cos(yaw), xp.sin(yaw)
     x, y = poses[..., 0], poses[..., 1]
-    out = np.empty(np.broadcast_shapes(poses.shape, yaw.shape[:-1] + (1, 4)))
-    out[..., 0] = cos * x - sin * y
-    out[..., 1] = sin * x + cos * y
-    out[..., :2] += shift_xy
-    out[..., 2] = poses[..., 2]
-    out[..., 3] = wrap_angle(poses[..., 3] + yaw)
-    return out
+    out_x, out_y = cos * x - sin * y, sin * x + cos * y
+    if shift_xy is not None:
+        out_x, out_y = out_x + shift_xy[..., 0], out_y + shift_xy[..., 1]
+    out = [out_x, out_y, poses[..., 2], wrap_angle(poses[..., 3] + yaw)]
+    broadcast = np.broadcast_arrays if xp is np else xp.broadcast_tensors
+    return xp.stack(broadcast(*out), axis=-1)
 
 
 def place_in_world(local: np.ndarray, spawn_xy: np.ndarray, spawn_yaw: np.ndarray) -> np.ndarray:
@@ -99,9 +100,11 @@ def to_root_frame(targets_world: np.ndarray, root_pos: np.ndarray,
     x, y are rotated by -root_yaw about the root, z is relative to the root height and yaw is
     relative to the root heading, wrapped to [-pi, pi). root_pos [N,3], root_yaw [N].
     """
-    targets_world = np.asarray(targets_world, dtype=float)
-    root_pos = np.asarray(root_pos, dtype=float)[..., None, :]
-    yaw = np.asarray(root_yaw, dtype=float)[..., None]
-    offset = np.zeros(root_pos.shape[:-1] + (4,))
-    offset[..., :3] = root_pos
-    return rotate_poses(targets_world - offset, -yaw)
+    xp = namespace(targets_world, root_pos, root_yaw)
+    if xp is np:
+        targets_world, root_pos, root_yaw = (np.asarray(a, dtype=float)
+                                             for a in (targets_world, root_pos, root_yaw))
+    relative = xp.concatenate(
+        [targets_world[..., :3] - root_pos[..., None, :], targets_world[..., 3:]], axis=-1
+    )
+    return rotate_poses(relative, -root_yaw[..., None])

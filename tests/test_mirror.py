@@ -88,7 +88,7 @@ def mirror_env(env, maps, src: int, dst: int) -> None:
     ep.prev_torque[dst] = torque(ep.prev_torque[src])
     mujoco.mj_forward(hm.model, b)
     env.physics._after_change([dst])
-    env._move_markers(np.array([dst]))
+    env._move_markers(np.arange(env.cfg.num_envs) == dst)
 
 
 def _observations(env):

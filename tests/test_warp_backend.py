@@ -125,7 +125,7 @@ def test_boxes_and_markers_sit_where_each_plan_says(warp_env):
             np.testing.assert_allclose(t["xpos"][i, box_bodies].double().numpy(), box_pos, atol=1e-6)
             top = box_pos[:, 2] + hm.box_half_size[:, 2]
             visible = box_pos[:, 2] > HIDDEN_Z / 2
-            steps = ep.footsteps[i]
+            steps = ep.footsteps[i].numpy()
             raised = steps[:, 2] > 1e-9
             assert raised.any() and visible.sum() == raised.sum()
             for k in np.flatnonzero(raised):

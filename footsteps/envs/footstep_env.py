@@ -7,7 +7,11 @@ This class is the glue: physics (footsteps.sim), task logic and episode starts (
 and reward terms (footsteps.rewards) do the work. The step writes every walker observable
 (dm_control names), the task's clock and footsteps, the published task state under
 ("task", name) (footsteps.envs.task_state), each reward term under ("reward_terms", name), and
-terminated / truncated apart. Concatenating the policy input and summing the reward are
+terminated / truncated apart. The per-step task logic (targets, phase, reward state,
+termination) is one code path on the physics' own arrays (footsteps.array_namespace): numpy on
+the host for MuJoCo (float64, its fastest form there), torch on the physics' device for MuJoCo
+Warp (float32 views, wp.to_torch; no host copy per step). Only the episode-start draws run on
+the CPU, at resets, and are written as one batch. Concatenating the policy input and summing the reward are
 transforms (footsteps.envs.transforms); render() draws one simulation (footsteps.envs.render).
 """
 
@@ -22,6 +26,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from footsteps.array_namespace import constant, copy, namespace, norm
 from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
 from footsteps.envs.render import FollowCamera, RenderOptions
 from footsteps.envs.task_state import JOINTS_TORQUE, task_state_spec
@@ -29,7 +34,7 @@ from footsteps.geometry import quat_conj, quat_mul, quat_yaw, to_root_frame, yaw
 from footsteps.rewards import RewardTermSet
 from footsteps.sim.backend import make_physics_batch
 from footsteps.sim.model import HumanoidModel, build_humanoid_model
-from footsteps.sim.observations import body_linear_velocity, walker_observations
+from footsteps.sim.observations import ModelIndex, body_linear_velocity, walker_observations
 from footsteps.sim.stand_hold import stand_hold_targets
 from footsteps.sim.stand_pose import load_stand_pose
 from footsteps.task.episode_start import EpisodeStarts
@@ -42,6 +47,15 @@ log = logging.getLogger(__name__)
 
 # What ended an episode, published each step under ("termination", cause); more than one may hold.
 TERMINATION_CAUSES = ("height", "self_collision", "diverged")
+
+
+def _owned_tensor(value) -> torch.Tensor:
+    """`value` (numpy or torch) as a tensor with memory of its own, floats as float32: the
+    physics' arrays change in place, and what the env has handed out must not. Integer and bool
+    tensors are kept: they are episode tensors or fresh results, never changed in place."""
+    if isinstance(value, np.ndarray):
+        return torch.tensor(value, dtype=torch.float32 if value.dtype.kind == "f" else None)
+    return value.to(torch.float32, copy=True) if value.is_floating_point() else value
 
 
 class FootstepEnv(EnvBase):
@@ -77,17 +91,23 @@ class FootstepEnv(EnvBase):
         self.clock = PhaseClock(self.task.phase, self.cfg.control_timestep)
         self.starts = EpisodeStarts(self.hm, self.stand, self.task, self.cfg.randomization, self.clock)
         self.dwell_steps = seconds_to_steps(self.task.targets.dwell_time, self.cfg.control_timestep)
-        self._upright_inv = quat_conj(self.stand.root_quat)
         self.physics = make_physics_batch(self.hm, self.cfg, self.device)
+        # The task code runs on the physics' arrays, in their namespace, device and float type.
+        like = self.physics.sim.qpos
+        self._xp = namespace(like)
+        dev = self._task_device = self.physics.torch_device
+        self._index = ModelIndex(self.hm, None if self._xp is np else dev)
+        self._upright_inv = constant(quat_conj(self.stand.root_quat), like)
         self._sole_offset = self._stand_sole_offset()
-        self._gear = self.hm.model.actuator_gear[:, 0].copy()  # joint torque = gear * actuator force
-        self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators)
+        self._gear = constant(self.hm.model.actuator_gear[:, 0], like)  # torque = gear * force
+        self._body_weight = torch.full((n,), self.hm.body_weight, dtype=torch.float32, device=dev)
+        self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators, like)
         # Collected frames, which set the stairs height of new plans; the trainer keeps it current.
         self.curriculum_frames = 0
         # > 0: count the frames here instead (collector workers, footsteps.training.collectors):
         # each step adds frame_scale * num_envs, frame_scale = number of workers.
         self.frame_scale = 0
-        self.diverged_count = 0
+        self._diverged_total = 0  # an int; on a GPU a tensor there, read only by diverged_count
         self._rngs = self._spawn_rngs(seed)
         self._make_specs()
 
@@ -114,7 +134,7 @@ class FootstepEnv(EnvBase):
 
     def _make_specs(self) -> None:
         n, obs = self.cfg.num_envs, {}
-        sample = walker_observations(self.hm, self.physics.arrays)
+        sample = walker_observations(self.hm, self.physics.sim, self._index)
         for key, value in sample.items():
             obs[key] = Unbounded((n, value.shape[-1]), dtype=torch.float32, device=self.device)
         obs["clock"] = Bounded(-1.0, 1.0, (n, 2), dtype=torch.float32, device=self.device)
@@ -164,20 +184,22 @@ class FootstepEnv(EnvBase):
             rng.bit_generator.state = state
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        n = self.cfg.num_envs
         mask = None if tensordict is None else tensordict.get("_reset", None)
-        if mask is None:
-            ids = np.arange(self.cfg.num_envs)
-        else:
-            ids = np.flatnonzero(mask.reshape(self.cfg.num_envs).cpu().numpy())
+        rows = np.ones(n, dtype=bool) if mask is None else mask.reshape(n).cpu().numpy()
+        ids = np.flatnonzero(rows)
+        # Episode starts are drawn on the CPU, one random stream per env, then written as one batch.
         starts = [self.starts.sample(self._rngs[i], self.curriculum_frames) for i in ids]
-        for i, start in zip(ids, starts):
-            self.episode.begin(int(i), start)
+        self.episode.begin(ids, starts)
         states = [start.state for start in starts]
         self.physics.reset_envs(ids, states)
         if len(ids):
-            self.episode.prev_action[ids] = np.stack([s.act for s in states])  # = the ctrl set
-            self.episode.prev_torque[ids] = self.physics.arrays.sensordata[ids][:, self.hm.torque_adr]
-        self._move_markers(ids)
+            ep = self.episode
+            ep.set_rows("prev_action", ids, np.stack([s.act for s in states]))  # = the ctrl set
+            sensors = self.physics.sim.sensordata
+            at = ids if self._xp is np else torch.as_tensor(ids, device=self._task_device)
+            ep.set_rows("prev_torque", ids, sensors[at][:, self._index.torque_adr])
+        self._move_markers(rows)
         obs, task = self._observe()
         return self._output(obs, task, terms=None, terminated=None, truncated=None)
 
@@ -185,14 +207,13 @@ class FootstepEnv(EnvBase):
         action = self._checked_action(tensordict.get("action"))
         self.physics.step(action)
         ep = self.episode
-        ep.step_count += 1
+        ep.step_count = ep.step_count + 1
         if self.frame_scale:
             self.curriculum_frames += self.frame_scale * self.cfg.num_envs
         ep.phase = self.clock.advance(ep.phase)
 
-        arrays, contacts = self.physics.arrays, self.physics.contacts
-        touching = np.isfinite(contacts.ground_z)
-        ep.ground_z = np.where(touching, contacts.ground_z, ep.ground_z)
+        xp, sim, contacts = self._xp, self.physics.sim, self.physics.contacts
+        ep.ground_z = xp.where(xp.isfinite(contacts.ground_z), contacts.ground_z, ep.ground_z)
         feet = self._sole_points()
         t1, _ = current_targets(ep.footsteps, ep.index)
         new_index, ep.dwell, reached = advance_targets(
@@ -200,29 +221,25 @@ class FootstepEnv(EnvBase):
             self.task.targets.radius, self.dwell_steps,
         )
         # Reaching footstep k makes k + 1 reached; the last one keeps "reaching" while stood on.
-        ep.reached = np.maximum(ep.reached, np.where(reached, ep.index + 1, 0))
-        moved = np.flatnonzero(new_index != ep.index)
+        ep.reached = xp.maximum(ep.reached, xp.where(reached, ep.index + 1, 0))
+        moved = new_index != ep.index
         ep.index = new_index
-        self._move_markers(moved)
+        targets = current_targets(ep.footsteps, ep.index)
+        self._move_markers(moved, targets)
 
-        obs, task = self._observe()
+        obs, task = self._observe(feet, targets)
         terms = self.rewards(self._reward_state(task, action))
         ep.prev_action = action
-        ep.prev_torque = arrays.sensordata[:, self.hm.torque_adr].copy()
+        ep.prev_torque = sim.sensordata[:, self._index.torque_adr]
 
         term_cfg = self.cfg.termination
-        root_z = arrays.xpos[:, self.hm.root_body, 2]
-        diverged = self.physics.diverged.copy()
+        root_z = sim.xpos[:, self.hm.root_body, 2]
+        diverged = copy(self.physics.diverged)  # MuJoCo's is rewritten in place
         fallen = root_z - ep.ground_z < term_cfg.min_root_height
         collided = contacts.self_collision & self.self_collision_terminates
         terminated = fallen | diverged | collided
         truncated = (ep.step_count >= term_cfg.max_steps) & ~terminated
-        if diverged.any():
-            self.diverged_count += int(diverged.sum())
-            log.warning(
-                "%d simulation(s) diverged (MuJoCo warning or non-finite state); ending their "
-                "episodes as terminated (%d so far)", int(diverged.sum()), self.diverged_count,
-            )
+        self._count_diverged(diverged)
         causes = {"height": fallen, "self_collision": collided, "diverged": diverged}
         return self._output(obs, task, terms, terminated, truncated, causes)
 
@@ -230,6 +247,11 @@ class FootstepEnv(EnvBase):
     def self_collision_terminates(self) -> bool:
         term = self.cfg.termination
         return term.self_collision and self.curriculum_frames >= term.self_collision_after_frames
+
+    @property
+    def diverged_count(self) -> int:
+        """Simulations that diverged so far (each ended its episode as terminated)."""
+        return int(self._diverged_total)
 
     def stand_targets(self) -> np.ndarray:
         """The normalized joint targets [56] that hold the stand pose against gravity
@@ -239,7 +261,29 @@ class FootstepEnv(EnvBase):
 
     # -- helpers ----------------------------------------------------------------------------
 
-    def _checked_action(self, action: torch.Tensor) -> np.ndarray:
+    def _on_host(self) -> bool:
+        return self._task_device.type == "cpu"
+
+    def _count_diverged(self, diverged) -> None:
+        if not self._on_host():  # no host read per step: counted there, read by diverged_count
+            self._diverged_total = self._diverged_total + diverged.sum()
+            return
+        count = int(diverged.sum())
+        if count:
+            self._diverged_total += count
+            log.warning(
+                "%d simulation(s) diverged (MuJoCo warning or non-finite state); ending their "
+                "episodes as terminated (%d so far)", count, self._diverged_total,
+            )
+
+    def _checked_action(self, action: torch.Tensor):
+        """The action as the physics takes it (numpy float64 for MuJoCo, a float32 tensor on the
+        physics' device for MuJoCo Warp), a copy (kept as the next step's previous action),
+        checked and clipped.
+
+        On a GPU, env.action_bounds=clip checks nothing on the host: a NaN action makes its
+        world diverge, which ends and counts its episode.
+        """
         expected = (self.cfg.num_envs, self.hm.num_actuators)
         if action is None or tuple(action.shape) != expected:
             shape = None if action is None else tuple(action.shape)
@@ -247,53 +291,63 @@ class FootstepEnv(EnvBase):
                 f"action must have shape {expected} (num_envs, joint targets), got {shape}; "
                 "an arch with a decoder needs its LowLevelDecoder transform on the env"
             )
-        action = action.detach().cpu().numpy().astype(np.float64)
-        if not np.isfinite(action).all():
-            bad = np.flatnonzero(~np.isfinite(action).all(axis=1))
+        clip = self.cfg.action_bounds != "error"
+        if self._xp is np:
+            action = host = action.detach().cpu().numpy().astype(np.float64)
+        else:
+            action = action.detach().to(self._task_device, torch.float32, copy=True)
+            if clip and not self._on_host():
+                return action.clamp_(-1.0, 1.0)
+            host = action.cpu().numpy()
+        if not np.isfinite(host).all():
+            bad = np.flatnonzero(~np.isfinite(host).all(axis=1))
             raise ValueError(
                 f"action has NaN or inf values in env(s) {bad.tolist()}: the policy has diverged "
                 "(check the learning rate and observation normalization)"
             )
-        if np.abs(action).max() > 1.0:
-            if self.cfg.action_bounds == "error":
+        peak = float(np.abs(host).max())
+        if peak > 1.0:
+            if not clip:
                 raise ValueError(
-                    f"action outside [-1, 1] (max |a| = {np.abs(action).max():.3f}); set "
+                    f"action outside [-1, 1] (max |a| = {peak:.3f}); set "
                     "env.action_bounds=clip to clip it instead"
                 )
-            action = np.clip(action, -1.0, 1.0)
+            action = action.clip(-1.0, 1.0)
         return action
 
-    def _move_markers(self, ids: np.ndarray) -> None:
-        if len(ids) == 0:
-            return
+    def _move_markers(self, rows, targets=None) -> None:
+        """Put the target markers of the envs where the bool mask `rows` [N] holds on T1, T2
+        (`targets`: current_targets of the episode state, if already at hand)."""
         ep, hm = self.episode, self.hm
-        t1, t2 = current_targets(ep.footsteps[ids], ep.index[ids])
-        pos = np.stack([t1[:, :3], t2[:, :3]], axis=1)
-        quat = yaw_quat(np.stack([t1[:, 3], t2[:, 3]], axis=1))
-        self.physics.set_mocap(ids, hm.marker_mocap, pos, quat)
+        t1, t2 = targets or current_targets(ep.footsteps, ep.index)
+        xp = self._xp
+        pos = xp.stack([t1[:, :3], t2[:, :3]], axis=1)
+        quat = yaw_quat(xp.stack([t1[:, 3], t2[:, 3]], axis=1))
+        self.physics.set_mocap(rows, hm.marker_mocap, pos, quat)
 
-    def _sole_points(self) -> np.ndarray:
-        feet = self.physics.arrays.xpos[:, self.hm.foot_bodies].copy()
+    def _sole_points(self):
+        feet = self.physics.sim.xpos[:, self._index.foot_bodies]  # indexing copies
         feet[..., 2] -= self._sole_offset
         return feet
 
-    def _heading_quat(self) -> np.ndarray:
+    def _heading_quat(self):
         """Root orientation relative to the upright pose: pure yaw when standing upright."""
         adr = self.hm.root_qpos_adr
-        return quat_mul(self.physics.arrays.qpos[:, adr + 3 : adr + 7], self._upright_inv)
+        return quat_mul(self.physics.sim.qpos[:, adr + 3 : adr + 7], self._upright_inv)
 
-    def _task_state(self) -> dict[str, np.ndarray]:
-        """The published task state (footsteps.envs.task_state.TASK_STATE), as numpy arrays."""
-        hm, ep, arrays = self.hm, self.episode, self.physics.arrays
+    def _task_state(self, feet=None, targets=None) -> dict:
+        """The published task state (footsteps.envs.task_state.TASK_STATE), in the physics' dtype
+        (`feet`, `targets`: the sole points and current targets, if already at hand)."""
+        hm, ix, ep, sim = self.hm, self._index, self.episode, self.physics.sim
         grf_ind, spd_ind = self.clock.indicators(ep.phase, ep.standing)
-        t1, t2 = current_targets(ep.footsteps, ep.index)
-        foot_vel = body_linear_velocity(arrays, hm.foot_bodies, hm.root_body)
-        touch = arrays.sensordata[:, hm.foot_touch_adr]  # [N, foot, foot|toes]
+        t1, t2 = targets or current_targets(ep.footsteps, ep.index)
+        foot_vel = body_linear_velocity(sim, ix.foot_bodies, hm.root_body)
+        touch = sim.sensordata[:, ix.foot_touch_adr]  # [N, foot, foot|toes]
         return {
             "foot_force": touch.sum(axis=-1),
-            "foot_speed": np.linalg.norm(foot_vel, axis=-1),
+            "foot_speed": norm(foot_vel),
             "foot_contact": (touch > hm.touch_threshold).any(axis=-1),
-            "foot_pos": self._sole_points(),
+            "foot_pos": self._sole_points() if feet is None else feet,
             "phase": ep.phase,
             "grf_indicator": grf_ind,
             "spd_indicator": spd_ind,
@@ -303,66 +357,60 @@ class FootstepEnv(EnvBase):
             "plan": ep.footsteps,
             "mode": ep.mode,
             "ground_z": ep.ground_z,
-            "root_pos": arrays.xpos[:, hm.root_body],
+            "root_pos": sim.xpos[:, hm.root_body],
             "root_quat": self._heading_quat(),
-            "head_pos": arrays.xpos[:, hm.head_body],
+            "head_pos": sim.xpos[:, hm.head_body],
         }
 
-    def _reward_state(self, task: TensorDict, action: np.ndarray) -> TensorDict:
+    def _reward_state(self, task: TensorDict, action) -> TensorDict:
         """The published task state plus what only the reward terms read (footsteps.rewards)."""
-        hm, ep, arrays = self.hm, self.episode, self.physics.arrays
+        ep, sim = self.episode, self.physics.sim
         extra = {
-            "body_weight": np.full(self.cfg.num_envs, hm.body_weight),
             "action": action,
             "prev_action": ep.prev_action,
-            "torque": arrays.sensordata[:, hm.torque_adr],
+            "torque": sim.sensordata[:, self._index.torque_adr],
             "prev_torque": ep.prev_torque,
         }
         state = task.copy()  # shallow: the same tensors
+        state.set("body_weight", self._body_weight)
         for key, value in extra.items():
             state.set(key, torch.as_tensor(value, dtype=torch.float32))
         return state
 
-    def _task_observations(self, task: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _task_observations(self, task: dict) -> dict:
         """The policy's view of the task: the phase clock, and T1, T2 in the root's heading frame."""
         yaw = quat_yaw(task["root_quat"])
-        targets = np.stack([task["target_1"], task["target_2"]], axis=1)
+        targets = self._xp.stack([task["target_1"], task["target_2"]], axis=1)
         local = to_root_frame(targets, task["root_pos"], yaw)
         return {"clock": self.clock.clock(task["phase"]), "footsteps": local.reshape(len(local), 8)}
 
-    def _observe(self) -> tuple[dict[str, np.ndarray], TensorDict]:
-        """The walker's and the task's observations (numpy), and the task state (tensors, CPU)."""
-        task = self._task_state()
-        obs = walker_observations(self.hm, self.physics.arrays)
+    def _observe(self, feet=None, targets=None) -> tuple[dict, TensorDict]:
+        """The walker's and the task's observations (arrays of the physics' namespace, possibly
+        views of its arrays), and the task state (float32 tensors on the physics' device)."""
+        task = self._task_state(feet, targets)
+        obs = walker_observations(self.hm, self.physics.sim, self._index)
         obs.update(self._task_observations(task))
-        obs[JOINTS_TORQUE] = self.physics.arrays.actuator_force * self._gear
-        # Copies (float32 conversion, or torch.tensor for the counters): the episode arrays
-        # change in place later, and outputs already handed out must not.
-        tensors = {
-            k: torch.tensor(v) if v.dtype != np.float64 else torch.as_tensor(v, dtype=torch.float32)
-            for k, v in task.items()
-        }
+        obs[JOINTS_TORQUE] = self.physics.sim.actuator_force * self._gear
+        tensors = {k: _owned_tensor(v) for k, v in task.items()}
         return obs, TensorDict(tensors, batch_size=[self.cfg.num_envs])
 
     def _output(self, obs, task: TensorDict, terms, terminated, truncated, causes=None) -> TensorDict:
         n, dev = self.cfg.num_envs, self.device
-        out = {k: torch.as_tensor(v, dtype=torch.float32, device=dev) for k, v in obs.items()}
+        out = {k: _owned_tensor(v).to(dev) for k, v in obs.items()}
         ep = self.episode
-        out["step_count"] = torch.tensor(ep.step_count, device=dev).reshape(n, 1)
-        out["footsteps_reached"] = torch.tensor(ep.reached, device=dev).reshape(n, 1)
-        out["task"] = task
+        out["step_count"] = _owned_tensor(ep.step_count).reshape(n, 1).to(dev)
+        out["footsteps_reached"] = _owned_tensor(ep.reached).reshape(n, 1).to(dev)
+        out["task"] = task.to(dev)
         if terminated is None:
-            terminated = truncated = np.zeros(n, dtype=bool)
-        flags = {
-            "terminated": torch.as_tensor(terminated, device=dev).reshape(n, 1),
-            "truncated": torch.as_tensor(truncated, device=dev).reshape(n, 1),
-        }
+            terminated = truncated = torch.zeros(n, dtype=torch.bool, device=dev)
+        flags = {"terminated": _owned_tensor(terminated).reshape(n, 1).to(dev),
+                 "truncated": _owned_tensor(truncated).reshape(n, 1).to(dev)}
         flags["done"] = flags["terminated"] | flags["truncated"]
         out.update(flags)
-        no_cause = np.zeros(n, dtype=bool)
+        no_cause = torch.zeros(n, 1, dtype=torch.bool, device=dev)
         out["termination"] = TensorDict(
             {
-                name: torch.as_tensor(no_cause if causes is None else causes[name], device=dev).reshape(n, 1)
+                name: no_cause if causes is None else _owned_tensor(causes[name]).reshape(n, 1).to(dev)
                 for name in TERMINATION_CAUSES
             },
             batch_size=[n], device=dev,

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import torch
 
 from footsteps.sim.model import HumanoidModel, tree_distance
 from footsteps.sim.observations import SimArrays
@@ -90,6 +91,8 @@ class PhysicsBatch:
         self.model = hm.model
         self.datas = [mujoco.MjData(hm.model) for _ in range(num_envs)]
         self.arrays = SimArrays.empty(hm, num_envs)
+        self.sim = self.arrays  # what the env's task code reads (WarpPhysicsBatch: tensors)
+        self.torch_device = torch.device("cpu")
         self.contacts = ContactSummary(num_envs)
         self.diverged = np.zeros(num_envs, dtype=bool)
         # Contact pairs as [ngeom, ngeom] tables, so a step's contacts are classified by indexing.
@@ -115,13 +118,14 @@ class PhysicsBatch:
 
     # -- stepping ---------------------------------------------------------------------------
 
-    def step(self, ctrl: np.ndarray) -> None:
-        """Advance every env by one control step with joint targets `ctrl` [N, nu].
+    def step(self, ctrl) -> None:
+        """Advance every env by one control step with joint targets `ctrl` [N, nu] (numpy, or a
+        CPU tensor: read in place).
 
         Neither this thread nor the workers run Python beside MuJoCo: it would hold the GIL
         that the physics threads take back between MuJoCo calls (measured 19 % slower).
         """
-        self._ctrl = ctrl
+        self._ctrl = np.asarray(ctrl)
         if self._pool is None:
             for chunk in self._chunks:
                 self._step_chunk(chunk)
@@ -197,8 +201,15 @@ class PhysicsBatch:
             data.mocap_quat[:] = state.mocap_quat
             mujoco.mj_forward(self.model, data)
 
-    def set_mocap(self, ids: np.ndarray, mocap_ids: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
-        """Move mocap bodies `mocap_ids` of envs `ids`: pos [len(ids), k, 3], quat [.., k, 4]."""
-        for i, p, q in zip(ids, pos, quat):
-            self.datas[i].mocap_pos[mocap_ids] = p
-            self.datas[i].mocap_quat[mocap_ids] = q
+    def set_mocap(self, rows, mocap_ids: np.ndarray, pos, quat) -> None:
+        """Move mocap bodies `mocap_ids` of the envs where the bool mask `rows` [N] holds, to
+        pos [N, k, 3], quat [N, k, 4] (rows of the other envs are ignored)."""
+        if rows.dtype not in (bool, np.bool_, torch.bool):
+            raise TypeError(f"set_mocap takes a bool mask over the envs, got {rows.dtype} rows")
+        ids = np.flatnonzero(np.asarray(rows))
+        if len(ids) == 0:
+            return
+        pos, quat = np.asarray(pos), np.asarray(quat)
+        for i in ids:
+            self.datas[i].mocap_pos[mocap_ids] = pos[i]
+            self.datas[i].mocap_quat[mocap_ids] = quat[i]

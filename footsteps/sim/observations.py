@@ -2,7 +2,9 @@
 
 Each function mirrors one walker observable of dm_control (legacy_base.WalkerObservables,
 cmu_humanoid.CMUHumanoidObservables); tests check them against dm_control's own on the same
-physics states.
+physics states. They take SimArrays of numpy arrays (the MuJoCo backend's host copies, tests) or
+of torch tensors (views of those copies, or of MuJoCo Warp's arrays on its device) and return
+the same kind (footsteps.array_namespace).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from footsteps.array_namespace import namespace
 from footsteps.sim.model import HumanoidModel
 
 
@@ -50,39 +53,64 @@ class SimArrays:
         self.actuator_force[i] = data.actuator_force
 
 
-def root_xmat(hm: HumanoidModel, s: SimArrays) -> np.ndarray:
-    return s.xmat[:, hm.root_body].reshape(-1, 3, 3)
+class ModelIndex:
+    """The model's index arrays that the observables gather with: numpy (device None), or long
+    tensors on `device`, so that indexing a tensor there needs no host copy per step."""
+
+    ARRAYS = (
+        "joint_qpos_adr", "joint_dof_adr", "act_adr", "end_effector_adr", "gyro_adr",
+        "velocimeter_adr", "accelerometer_adr", "torque_adr", "touch_adr", "foot_bodies",
+        "foot_touch_adr", "appendage_bodies",
+    )
+
+    def __init__(self, hm: HumanoidModel, device=None):
+        self.root_body, self.head_body = hm.root_body, hm.head_body
+        self.touch_threshold, self.torque_scale = hm.touch_threshold, hm.torque_scale
+        for name in self.ARRAYS:
+            value = (np.append(hm.end_effector_bodies, hm.head_body) if name == "appendage_bodies"
+                     else getattr(hm, name))
+            if device is not None:
+                import torch
+
+                value = torch.as_tensor(np.asarray(value), dtype=torch.long, device=device)
+            setattr(self, name, value)
+
+    @classmethod
+    def for_arrays(cls, hm: HumanoidModel, s: SimArrays) -> "ModelIndex":
+        return cls(hm, None if namespace(s.qpos) is np else s.qpos.device)
 
 
-def appendages_pos(hm: HumanoidModel, s: SimArrays) -> np.ndarray:
-    """End effectors and head relative to the root, in the root frame."""
-    bodies = np.append(hm.end_effector_bodies, hm.head_body)
-    delta = s.xpos[:, bodies] - s.xpos[:, hm.root_body, None]
-    return np.einsum("nbi,nij->nbj", delta, root_xmat(hm, s)).reshape(len(delta), -1)
+def walker_observations(hm: HumanoidModel, s: SimArrays, index: ModelIndex | None = None) -> dict:
+    """All walker observables of thesis Table 5.1, keyed by dm_control's names.
 
-
-def walker_observations(hm: HumanoidModel, s: SimArrays) -> dict[str, np.ndarray]:
-    """All walker observables of thesis Table 5.1, keyed by dm_control's names."""
-    sd = s.sensordata
-    root = hm.root_body
+    `index`: hm's ModelIndex beside the arrays of `s` (made here if not given).
+    """
+    ix = index or ModelIndex.for_arrays(hm, s)
+    xp = namespace(s.qpos)
+    sd, root = s.sensordata, ix.root_body
+    root_xmat = s.xmat[:, root].reshape(-1, 3, 3)
+    delta = s.xpos[:, ix.appendage_bodies] - s.xpos[:, root, None]
+    # delta @ root_xmat per body, as a broadcast sum: torch's einsum would call a threaded BLAS.
+    appendages = (delta[..., :, None] * root_xmat[:, None]).sum(axis=-2).reshape(len(delta), -1)
+    touch = sd[:, ix.touch_adr] > ix.touch_threshold
     return {
-        "joints_pos": s.qpos[:, hm.joint_qpos_adr],
-        "joints_vel": s.qvel[:, hm.joint_dof_adr],
-        "actuator_activation": s.act[:, hm.act_adr],
+        "joints_pos": s.qpos[:, ix.joint_qpos_adr],
+        "joints_vel": s.qvel[:, ix.joint_dof_adr],
+        "actuator_activation": s.act[:, ix.act_adr],
         "body_height": s.xpos[:, root, 2:3],
-        "end_effectors_pos": sd[:, hm.end_effector_adr],
-        "appendages_pos": appendages_pos(hm, s),
+        "end_effectors_pos": sd[:, ix.end_effector_adr],
+        "appendages_pos": appendages,
         "world_zaxis": s.xmat[:, root, 6:9],
         "orientation": s.xmat[:, root],
-        "sensors_gyro": sd[:, hm.gyro_adr],
-        "sensors_velocimeter": sd[:, hm.velocimeter_adr],
-        "sensors_accelerometer": sd[:, hm.accelerometer_adr],
-        "sensors_torque": np.tanh(2.0 * sd[:, hm.torque_adr] / hm.torque_scale),
-        "sensors_touch": (sd[:, hm.touch_adr] > hm.touch_threshold).astype(np.float64),
+        "sensors_gyro": sd[:, ix.gyro_adr],
+        "sensors_velocimeter": sd[:, ix.velocimeter_adr],
+        "sensors_accelerometer": sd[:, ix.accelerometer_adr],
+        "sensors_torque": xp.tanh(2.0 * sd[:, ix.torque_adr] / ix.torque_scale),
+        "sensors_touch": touch.astype(sd.dtype) if xp is np else touch.to(sd.dtype),
     }
 
 
-def body_linear_velocity(s: SimArrays, bodies: np.ndarray, root_body: int) -> np.ndarray:
+def body_linear_velocity(s: SimArrays, bodies, root_body: int):
     """World-frame linear velocity of body origins from MuJoCo's com-based cvel.
 
     cvel is expressed at the subtree centre of mass of the body's kinematic tree root
@@ -91,5 +119,8 @@ def body_linear_velocity(s: SimArrays, bodies: np.ndarray, root_body: int) -> np
     ang = s.cvel[:, bodies, :3]
     lin = s.cvel[:, bodies, 3:]
     offset = s.xpos[:, bodies] - s.subtree_com[:, root_body, None]
-    return lin + np.cross(ang, offset)
+    if namespace(s.cvel) is np:
+        return lin + np.cross(ang, offset)
+    import torch
 
+    return lin + torch.linalg.cross(ang, offset, dim=-1)

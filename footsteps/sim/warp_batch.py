@@ -9,9 +9,12 @@ is `control_substeps` mjw.step calls and one mjw.forward; on a CUDA device they 
 once as a CUDA graph and replayed.
 
 Stairs boxes and target markers are mocap bodies, whose poses live per world in Data.mocap_pos /
-mocap_quat, so every world has its own. The env reads the warp arrays through `tensors`, torch
-views made by wp.to_torch (no copies), and through `arrays`, the numpy snapshot its task code
-reads (on the CPU device, one float64 copy per control step; on CUDA, the copy to the host).
+mocap_quat, so every world has its own. The env reads the warp arrays through `tensors` (and
+`sim`, the same as SimArrays), torch views made by wp.to_torch (no copies), and its task code
+runs in torch on the same device; the contact summary and the divergence flags are tensors there
+too. Nothing is copied to the host per step, except on the CPU device the capacity check of the
+contact and constraint buffers (a few ints; on CUDA it runs every OVERFLOW_CHECK_EVERY steps).
+`arrays` is a float64 numpy snapshot made on access, for tests and analysis.
 MuJoCo Warp is float32: states agree with the CPU backend (float64) to float32 accuracy only.
 """
 
@@ -32,6 +35,7 @@ log = logging.getLogger(__name__)
 
 WARP_INSTALL = "pip install -e '.[warp]'"  # the `warp` extra of pyproject.toml
 MAX_VALUE = 1e10  # MuJoCo's mjMAXVAL: a larger qacc/qvel counts as diverged (mjWARN_BADQACC)
+OVERFLOW_CHECK_EVERY = 100  # control steps between buffer-capacity checks on CUDA (a host read)
 
 
 def import_warp():
@@ -98,10 +102,13 @@ class WarpPhysicsBatch:
         self._num_envs = num_envs
         self._constraints_per_world = constraints_per_world
         self.tensors = self._views()
-        self.arrays = SimArrays.empty(hm, num_envs)
-        self.contacts = ContactSummary(num_envs)
-        self.diverged = np.zeros(num_envs, dtype=bool)
+        self.sim = SimArrays(**{f.name: self.tensors[f.name] for f in fields(SimArrays)})
         dev = self.torch_device
+        self.contacts = ContactSummary(num_envs)
+        self.contacts.ground_z = torch.full((num_envs,), torch.nan, device=dev)
+        self.contacts.self_collision = torch.zeros(num_envs, dtype=torch.bool, device=dev)
+        self.diverged = torch.zeros(num_envs, dtype=torch.bool, device=dev)
+        self._steps = 0
         foot = torch.as_tensor(hm.foot_geom_side >= 0)
         walker, ground = torch.as_tensor(hm.walker_geom), torch.as_tensor(hm.ground_geom)
         self._self_pair = (walker[:, None] & walker[None, :]).to(dev)
@@ -111,6 +118,7 @@ class WarpPhysicsBatch:
         self.datas = HostWorlds(self)
         self._graph = None
         self._overflow_logged = False
+        self._mocap_cols: dict[tuple, torch.Tensor] = {}
 
     def _views(self) -> dict[str, torch.Tensor]:
         """Torch views of the warp arrays the env reads and writes (wp.to_torch: no copies)."""
@@ -135,9 +143,15 @@ class WarpPhysicsBatch:
 
     # -- stepping ---------------------------------------------------------------------------
 
-    def step(self, ctrl: np.ndarray) -> None:
-        """Advance every world by one control step with joint targets `ctrl` [N, nu]."""
-        self.tensors["ctrl"].copy_(torch.as_tensor(ctrl, dtype=torch.float32))
+    @property
+    def arrays(self) -> SimArrays:
+        """A float64 numpy copy of the state the env reads (made on each access)."""
+        return SimArrays(**{k: v.detach().cpu().double().numpy() for k, v in vars(self.sim).items()})
+
+    def step(self, ctrl) -> None:
+        """Advance every world by one control step with joint targets `ctrl` [N, nu] (a tensor
+        on this device, or numpy)."""
+        self.tensors["ctrl"].copy_(torch.as_tensor(ctrl, dtype=torch.float32, device=self.torch_device))
         wp = self._wp
         with wp.ScopedDevice(self.device):
             if not self.device.is_cuda:
@@ -170,42 +184,50 @@ class WarpPhysicsBatch:
 
     def _after_change(self) -> None:
         t = self.tensors
-        for f in fields(SimArrays):
-            # One copy to the host (float64), which the env's numpy task code reads.
-            getattr(self.arrays, f.name)[:] = t[f.name].cpu().numpy()
         finite = torch.isfinite(t["qpos"]).all(1) & torch.isfinite(t["qvel"]).all(1)
         huge = (t["qacc"].abs() > MAX_VALUE).any(1) | (t["qvel"].abs() > MAX_VALUE).any(1)
-        self.diverged[:] = (~finite | huge).cpu().numpy()
+        self.diverged = ~finite | huge
         self._summarize_contacts()
+        if self.device.is_cpu or self._steps % OVERFLOW_CHECK_EVERY == 0:
+            self._check_overflow()
+        self._steps += 1
 
     def _summarize_contacts(self) -> None:
+        """Per world: the lowest foot-ground contact z (nan: none) and whether any walker geoms
+        touch each other. All contact rows are read, those past the count masked, so the number
+        of contacts need not come to the host."""
         t, n = self.tensors, self._num_envs
-        count = int(t["nacon"][0])
         capacity = t["contact_world"].shape[0]
-        if count > capacity and not self._overflow_logged:
+        valid = torch.arange(capacity, device=self.torch_device) < t["nacon"][0]
+        geom = t["contact_geom"].long()
+        world = t["contact_world"].long().clamp(0, n - 1)
+        foot_ground = self._foot_ground_pair[geom[:, 0], geom[:, 1]] & valid
+        z = torch.where(foot_ground, t["contact_pos"][:, 2], torch.inf)
+        ground_z = torch.full((n,), torch.inf, device=z.device)
+        ground_z.scatter_reduce_(0, world, z, reduce="amin")
+        self.contacts.ground_z = torch.where(torch.isinf(ground_z), torch.nan, ground_z)
+        self_pair = (self._self_pair[geom[:, 0], geom[:, 1]] & valid).int()
+        hits = torch.zeros(n, dtype=torch.int32, device=z.device).index_add_(0, world, self_pair)
+        self.contacts.self_collision = hits > 0
+
+    def _check_overflow(self) -> None:
+        """Warn once when a contact or constraint buffer was too small (a host read)."""
+        if self._overflow_logged:
+            return
+        t = self.tensors
+        count, capacity = int(t["nacon"][0]), t["contact_world"].shape[0]
+        if count > capacity:
             log.warning(
                 "MuJoCo Warp found %d contacts, room for %d: the rest were dropped "
                 "(raise contacts_per_world)", count, capacity,
             )
             self._overflow_logged = True
-        count = min(count, capacity)
-        if not self._overflow_logged and int(t["nefc"].max()) > self._constraints_per_world:
+        elif int(t["nefc"].max()) > self._constraints_per_world:
             log.warning(
                 "a MuJoCo Warp world has %d constraint rows, room for %d: the rest were dropped "
                 "(raise constraints_per_world)", int(t["nefc"].max()), self._constraints_per_world,
             )
             self._overflow_logged = True
-        geom, world = t["contact_geom"][:count].long(), t["contact_world"][:count].long()
-        z = t["contact_pos"][:count, 2]
-        foot_ground = self._foot_ground_pair[geom[:, 0], geom[:, 1]]
-        ground_z = torch.full((n,), torch.inf, device=z.device)
-        ground_z.scatter_reduce_(0, world[foot_ground], z[foot_ground], reduce="amin")
-        ground_z[torch.isinf(ground_z)] = torch.nan
-        self_pair = self._self_pair[geom[:, 0], geom[:, 1]]
-        self_collision = torch.zeros(n, dtype=torch.bool, device=z.device)
-        self_collision[world[self_pair]] = True
-        self.contacts.ground_z[:] = ground_z.cpu().numpy()
-        self.contacts.self_collision[:] = self_collision.cpu().numpy()
 
     # -- resets -----------------------------------------------------------------------------
 
@@ -232,13 +254,20 @@ class WarpPhysicsBatch:
             mjw.forward(self.model, self.data)
         self._after_change()
 
-    def set_mocap(self, ids: np.ndarray, mocap_ids: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
-        """Move mocap bodies `mocap_ids` of worlds `ids`: pos [len(ids), k, 3], quat [.., k, 4]."""
-        dev = self.torch_device
-        rows = torch.as_tensor(ids, dtype=torch.long, device=dev)[:, None]
-        cols = torch.as_tensor(mocap_ids, dtype=torch.long, device=dev)[None, :]
-        self.tensors["mocap_pos"][rows, cols] = torch.as_tensor(pos, dtype=torch.float32, device=dev)
-        self.tensors["mocap_quat"][rows, cols] = torch.as_tensor(quat, dtype=torch.float32, device=dev)
+    def set_mocap(self, rows, mocap_ids: np.ndarray, pos, quat) -> None:
+        """Move mocap bodies `mocap_ids` of the worlds where the bool mask `rows` [N] holds, to
+        pos [N, k, 3], quat [N, k, 4]: one masked write on the device, no host round trip."""
+        if rows.dtype not in (bool, np.bool_, torch.bool):
+            raise TypeError(f"set_mocap takes a bool mask over the envs, got {rows.dtype} rows")
+        dev, t = self.torch_device, self.tensors
+        rows = torch.as_tensor(rows, device=dev)[:, None, None]
+        key = tuple(np.asarray(mocap_ids).tolist())
+        if key not in self._mocap_cols:  # made once: no host-to-device copy per step
+            self._mocap_cols[key] = torch.as_tensor(key, dtype=torch.long, device=dev)
+        cols = self._mocap_cols[key]
+        for key, value in (("mocap_pos", pos), ("mocap_quat", quat)):
+            value = torch.as_tensor(value, dtype=torch.float32, device=dev)
+            t[key][:, cols] = torch.where(rows, value, t[key][:, cols])
 
     def host_data(self, i: int) -> mujoco.MjData:
         """World `i` copied into an MjData (for rendering; writes to it do not flow back)."""

@@ -6,6 +6,9 @@ intervals in this order: right swing, double stance, left swing, double stance. 
 indicator of a foot is -1 while it swings (force is penalized) and +1 otherwise (rewarded);
 the speed indicator is its negative. The step changes are smoothed with a PCHIP spline so the
 rewards change gradually at the interval boundaries.
+
+The clock works on numpy arrays and on torch tensors alike (footsteps.array_namespace): its
+lookup tables follow the phases to their device.
 """
 
 import math
@@ -14,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from footsteps.array_namespace import asarray, namespace
 from footsteps.task.planner import LEFT, RIGHT
 
 
@@ -89,32 +93,52 @@ class PhaseClock:
         self._grf_table = np.stack(
             [_indicator_table(self._FORCE_VALUES[foot], self._bounds, cfg.shrink, self.period)
              for foot in (LEFT, RIGHT)], axis=-1)
+        self._swing_start = self._bounds[[2, 0]]  # left swing, right swing
+        self._swing_end = self._bounds[[3, 1]]
+        self._tensor_tables = {}
 
-    def _index(self, phi: np.ndarray) -> np.ndarray:
-        return np.asarray(phi, dtype=np.int64) % self.period
+    def _table(self, name: str, like):
+        """The table self.<name> (numpy, float64) as an array beside `like`: numpy, or a tensor
+        on like's device (made once per device)."""
+        table = getattr(self, name)
+        if namespace(like) is np:
+            return table
+        key = (name, like.device)
+        if key not in self._tensor_tables:
+            import torch
 
-    def clock(self, phi: np.ndarray) -> np.ndarray:
-        """[N,2] = [sin(2 pi phi / P), cos(2 pi phi / P)]: the clock observation."""
-        angle = 2 * np.pi * np.asarray(phi, dtype=float) / self.period
-        return np.stack([np.sin(angle), np.cos(angle)], axis=-1)
+            self._tensor_tables[key] = torch.as_tensor(table, device=like.device)
+        return self._tensor_tables[key]
 
-    def grf_indicator(self, phi: np.ndarray) -> np.ndarray:
+    def _index(self, phi):
+        phi = asarray(phi, namespace(phi))
+        return (phi if namespace(phi) is not np else phi.astype(np.int64)) % self.period
+
+    def clock(self, phi):
+        """[N,2] = [sin(2 pi phi / P), cos(2 pi phi / P)]: the clock observation (float64)."""
+        xp = namespace(phi)
+        phi = asarray(phi, xp)
+        phi = phi.astype(float) if xp is np else phi.double()
+        angle = 2 * np.pi * phi / self.period
+        return xp.stack([xp.sin(angle), xp.cos(angle)], axis=-1)
+
+    def grf_indicator(self, phi):
         """[N,2] foot force indicator in [-1, 1]: -1 in the foot's swing, +1 in its stance."""
-        return self._grf_table[self._index(phi)]
+        return self._table("_grf_table", phi)[self._index(phi)]
 
-    def spd_indicator(self, phi: np.ndarray) -> np.ndarray:
+    def spd_indicator(self, phi):
         """[N,2] foot speed indicator: the negative of the force indicator."""
         return -self.grf_indicator(phi)
 
-    def indicators(self, phi: np.ndarray, standing: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
+    def indicators(self, phi, standing):
         """(grf [N,2], spd [N,2]); standing envs [N] get force 1 and speed -1 on both feet."""
-        grf = np.where(np.asarray(standing)[:, None], 1.0, self.grf_indicator(phi))
+        xp = namespace(phi, standing)
+        grf = xp.where(asarray(standing, xp)[:, None], 1.0, self.grf_indicator(phi))
         return grf, -grf
 
-    def advance(self, phi: np.ndarray) -> np.ndarray:
+    def advance(self, phi):
         """The phase one control step later, wrapped to 0..P-1."""
-        return (np.asarray(phi) + 1) % self.period
+        return (asarray(phi, namespace(phi)) + 1) % self.period
 
     def initial_phase(self, rng: np.random.Generator, n: int,
                       choices: tuple[float, ...] = (0.0, 0.5)) -> np.ndarray:
@@ -125,13 +149,13 @@ class PhaseClock:
         fractions = np.asarray(choices, dtype=float)[rng.integers(len(choices), size=n)]
         return np.floor(fractions * self.period).astype(np.int64) % self.period
 
-    def swing(self, phi: np.ndarray) -> np.ndarray:
+    def swing(self, phi):
         """[N,2] bool: whether each foot is in its (unshrunk) swing interval."""
         phase = self._index(phi)[..., None]
-        swing_start = self._bounds[[2, 0]]  # left swing, right swing
-        swing_end = self._bounds[[3, 1]]
+        swing_start = self._table("_swing_start", phi)
+        swing_end = self._table("_swing_end", phi)
         return (phase >= swing_start) & (phase < swing_end)
 
-    def double_support(self, phi: np.ndarray) -> np.ndarray:
+    def double_support(self, phi):
         """[N] bool: neither foot is scheduled to swing."""
         return ~self.swing(phi).any(axis=-1)

@@ -1,6 +1,7 @@
 """Which footsteps are the policy's targets T1 and T2, and when T1 counts as reached.
 
-Batched over N environments. Each environment holds an index into its plan (T1 = footstep
+Batched over N environments, on numpy arrays or on torch tensors (footsteps.array_namespace:
+the env runs it on its device every control step). Each environment holds an index into its plan (T1 = footstep
 index, T2 = the one after) and a dwell counter: the number of consecutive control steps a foot
 has been within the target radius of T1. After dwell_steps such steps T1 is reached and the
 index advances (T1 <- T2), as in Singh et al. 2022, where the dwell lasts one swing duration.
@@ -9,6 +10,8 @@ index advances (T1 <- T2), as in Singh et al. 2022, where the dwell lasts one sw
 from dataclasses import dataclass
 
 import numpy as np
+
+from footsteps.array_namespace import asarray, namespace
 
 
 @dataclass
@@ -38,23 +41,25 @@ def seconds_to_steps(seconds: float, control_dt: float) -> int:
     return max(1, round(seconds / control_dt))
 
 
-def current_targets(footsteps_world: np.ndarray, index: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def current_targets(footsteps_world, index):
     """(T1, T2), each [N,4]: footsteps index and index + 1 of each plan [N,S,4].
 
     Both are clamped to the plan, so at its last footstep T1 = T2 = that footstep.
     """
-    footsteps_world = np.asarray(footsteps_world)
+    xp = namespace(footsteps_world, index)
+    footsteps_world, index = asarray(footsteps_world, xp), asarray(index, xp)
     last = footsteps_world.shape[1] - 1
-    index = np.clip(np.asarray(index), 0, last)
-    envs = np.arange(len(footsteps_world))
+    index = index.clip(0, last)
+    if xp is np:
+        envs = np.arange(len(footsteps_world))
+    else:
+        envs = xp.arange(len(footsteps_world), device=index.device)
     return (footsteps_world[envs, index],
-            footsteps_world[envs, np.minimum(index + 1, last)])
+            footsteps_world[envs, (index + 1).clip(max=last)])
 
 
-def advance_targets(foot_pos: np.ndarray, target_xyz: np.ndarray, index: np.ndarray,
-                    dwell: np.ndarray, num_steps: np.ndarray | int, radius: float,
-                    dwell_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def advance_targets(foot_pos, target_xyz, index, dwell, num_steps, radius: float,
+                    dwell_steps: int):
     """One control step of target bookkeeping; returns (new_index, new_dwell, reached), [N] each.
 
     foot_pos [N,2,3]: (left, right) foot positions; target_xyz [N,3]: T1 in the world (only
@@ -65,11 +70,14 @@ def advance_targets(foot_pos: np.ndarray, target_xyz: np.ndarray, index: np.ndar
     """
     if dwell_steps < 1:
         raise ValueError(f"dwell_steps must be >= 1 (got {dwell_steps}); see seconds_to_steps")
-    foot_pos, target_xyz = np.asarray(foot_pos), np.asarray(target_xyz)
-    horizontal_dist = np.linalg.norm(foot_pos[..., :2] - target_xyz[:, None, :2], axis=-1)
+    xp = namespace(foot_pos, target_xyz, index, dwell)
+    foot_pos, target_xyz = asarray(foot_pos, xp), asarray(target_xyz, xp)
+    index, dwell = asarray(index, xp), asarray(dwell, xp)
+    offset = foot_pos[..., :2] - target_xyz[:, None, :2]
+    horizontal_dist = xp.sqrt((offset * offset).sum(axis=-1))
     on_target = (horizontal_dist < radius).any(axis=-1)
-    dwell = np.where(on_target, np.asarray(dwell) + 1, 0)
+    dwell = xp.where(on_target, dwell + 1, 0)
     reached = dwell >= dwell_steps
-    index = np.asarray(index)
-    new_index = np.where(reached, np.minimum(index + 1, np.asarray(num_steps) - 1), index)
-    return new_index, np.where(reached, 0, dwell), reached
+    last = num_steps - 1 if xp is not np else np.asarray(num_steps) - 1
+    new_index = xp.where(reached, (index + 1).clip(max=last), index)
+    return new_index, xp.where(reached, 0, dwell), reached
