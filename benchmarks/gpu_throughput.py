@@ -118,15 +118,12 @@ def ppo_frames_per_s(arch: str, backend: str, n: int, args, folder: Path) -> tup
         cfg = OmegaConf.to_object(compose("config", overrides=overrides))
     trainer = Trainer(cfg, folder / f"{arch}-{backend}")
     times = []
-    log = trainer.logger.log
 
-    def record(metrics, step):
-        log(metrics, step)
+    def record(metrics, _batch):
         times.append(metrics["time/collect_s"] + metrics["time/update_s"])
 
-    trainer.logger.log = record
     try:
-        trainer.train(_NoStop())
+        trainer.train(_NoStop(), on_batch=record)
     finally:
         trainer.close()
     counted = times[1:] or times
