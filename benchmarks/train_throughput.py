@@ -185,8 +185,8 @@ class Ours:
     def run(self, turns: RoundRobin) -> None:
         log = self.trainer.logger.log
 
-        def log_and_hand_over(metrics, step):
-            log(metrics, step)
+        def log_and_hand_over(metrics, step, **kwargs):  # kwargs: the training videos
+            log(metrics, step, **kwargs)
             self.result.add(self.cfg.algo.frames_per_batch, metrics["time/collect_s"],
                             metrics["time/update_s"], int(metrics.get("train/episodes", 0)))
             turns.handover(self.name)  # the Trainer starts its next collection clock after this
