@@ -45,7 +45,7 @@ def make_env(
     # The decoder goes first: it keeps its own copy of the proprioception it decodes from.
     transforms = [] if decoder is None else [decoder]
     if affine:
-        offset = base.stand_targets() if action_offset == "stand" else np.zeros(base.hm.num_actuators)
+        offset = base.stand_targets() if action_offset == "stand" else np.zeros(base.action_spec.shape[-1])
         transforms.append(JointTargetAffine(torch.as_tensor(offset), action_scale))
     transforms += [WeightedRewardSum(weights), ObservationAssembly(env.observation_keys)]
     return TransformedEnv(base, Compose(*transforms))
