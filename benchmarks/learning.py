@@ -80,7 +80,11 @@ def compose_config(recipe: str, arch: str, frames: int, seed: int, extra: list[s
 
 
 def frames_to(records: list[dict], key: str, threshold: float) -> int | None:
+    """The first frames at which `key` reaches `threshold`, counting only windows collected
+    without the balance assist (task.balance_assist), whose help would flatter the curve."""
     for r in records:
+        if r.get("balance_assist"):
+            continue
         value = r.get(key)
         if value is not None and not math.isnan(value) and value >= threshold:
             return r["frames"]
@@ -131,12 +135,15 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
     start = time.perf_counter()
     max_steps = cfg.env.termination.max_steps
     recent: list[EpisodeCounts] = []
+    assists: list[float] = []  # the balance assist's scale while each batch of `recent` was collected
 
     def record(metrics: dict, batch) -> None:
         counts = EpisodeCounts.from_batch(batch)
         recent.append(counts)
+        assists.append(cfg.task.balance_assist.scale(metrics["frames"] - batch.numel()))
         while sum(c.frames for c in recent[1:]) >= window:
             recent.pop(0)
+            assists.pop(0)
         merged = recent[0]
         for later in recent[1:]:
             merged = merged.merge(later)
@@ -145,6 +152,7 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
         for name, value in merged.summary(max_steps).items():
             row[name.replace("/", "_")] = None if math.isnan(value) else float(value)
         row["batch_episode_length"] = counts.summary(max_steps)["episode_length"]
+        row["balance_assist"] = max(assists)  # 0: the whole window ran unassisted
         for name, key in LOSS_KEYS.items():
             row[name] = float(metrics[key]) if key in metrics else None
         run["records"].append(row)
@@ -174,9 +182,16 @@ def plot(result: dict, path: Path) -> None:
     for run in result["runs"]:
         rec = run["records"]
         frames = [r["frames"] / 1e6 for r in rec]
+        assisted = [bool(r.get("balance_assist")) for r in rec]
+        # dashed while the balance assist helped, up to the first unassisted record
+        dashed = [a or (i > 0 and assisted[i - 1]) for i, a in enumerate(assisted)]
         for ax, (key, label) in zip(axes, panels):
-            ax.plot(frames, [_num(r.get(key)) for r in rec],
-                    label=run.get("label") or run_label(result, run))
+            values = [_num(r.get(key)) for r in rec]
+            (line,) = ax.plot(frames, [math.nan if a else v for v, a in zip(values, assisted)],
+                              label=run.get("label") or run_label(result, run))
+            if any(assisted):
+                ax.plot(frames, [v if d else math.nan for v, d in zip(values, dashed)], ls="--",
+                        color=line.get_color())
             ax.set_xlabel("frames [M]")
             ax.set_title(label, fontsize=10)
     for level in LENGTH_THRESHOLDS:
@@ -185,7 +200,9 @@ def plot(result: dict, path: Path) -> None:
     fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=min(4, len(result["runs"])),
                fontsize=8, frameon=False)
     legend_rows = (len(result["runs"]) + 3) // 4
-    fig.suptitle(f"{result['arch']}, modes: {result['modes'] or 'recipe default'}", fontsize=10)
+    helped = any(r.get("balance_assist") for run in result["runs"] for r in run["records"])
+    fig.suptitle(f"{result['arch']}, modes: {result['modes'] or 'recipe default'}"
+                 + (" (dashed: with the balance assist)" if helped else ""), fontsize=10)
     fig.tight_layout(rect=(0, 0.06 * legend_rows + 0.02, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -296,7 +313,8 @@ def main(argv=None) -> dict:
             print(f"[{_run['recipe']} s{_run['seed']}] {rec['frames']:>9d} frames {rec['wall_s']:7.0f} s  "
                   f"len {rec['episode_length']:6.1f} (batch {rec['batch_episode_length']:6.1f})  "
                   f"fall {_num(rec.get('fall_rate')):.2f}  steps {_num(rec.get('footsteps_reached')):.2f}  "
-                  f"reward {rec['reward']:.3f}  std {_num(rec.get('action_std')):.3f}", flush=True)
+                  f"reward {rec['reward']:.3f}  std {_num(rec.get('action_std')):.3f}"
+                  + (f"  assist {rec['balance_assist']:.2f}" if rec.get("balance_assist") else ""), flush=True)
 
     print(f"learning benchmark: {recipes} x seeds {args.seeds}, {args.frames} frames, arch={args.arch}, "
           f"modes={args.modes!r}, extra={args.extra}; load {result['machine']['loadavg_start']}; out {out}")

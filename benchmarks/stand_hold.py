@@ -6,10 +6,12 @@ joint angles as targets, and prints the steps up per episode and the largest joi
 the pose after 20 control steps. --ankle-feedback KP KD also adds KP * lean + KD * lean rate
 to both ankles' (footrx) normalized compensated targets, lean being how far the centre of mass is
 ahead of the feet's midpoint [m] in the walker's heading frame: how far a simple balance reflex
-gets (docs/learning.md).
+gets (docs/learning.md). --assist K D holds the compensated targets with the balance assist at
+full strength (task.balance_assist, footsteps/task/balance_assist.py): K N/m, D N s/m.
 
     python benchmarks/stand_hold.py --envs 16 --steps 300
     python benchmarks/stand_hold.py --ankle-feedback 20 5
+    python benchmarks/stand_hold.py --assist 1000 200
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import torch
 
 from footsteps.envs.config import EnvConfig, TaskConfig
 from footsteps.envs.factory import make_env
+from footsteps.task.balance_assist import BalanceAssist
 from footsteps.task.planner import PlannerConfig
 
 
@@ -42,8 +45,11 @@ def forward_lean(base) -> np.ndarray:
     return np.array(lean)
 
 
-def hold(num_envs: int, steps: int, targets: str, seed: int, feedback=None) -> tuple[list[int], float]:
-    task = TaskConfig(planner=PlannerConfig(mode_probs={"standing": 1.0}))
+def hold(num_envs: int, steps: int, targets: str, seed: int, feedback=None,
+         assist=(0.0, 0.0)) -> tuple[list[int], float]:
+    always = float("inf")
+    task = TaskConfig(planner=PlannerConfig(mode_probs={"standing": 1.0}),
+                      balance_assist=BalanceAssist(*assist, hold_frames=always, end_frames=always))
     env = make_env(EnvConfig(num_envs=num_envs, num_threads=1), task, seed=seed)
     try:
         base = env.base_env
@@ -85,14 +91,19 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--ankle-feedback", nargs=2, type=float, metavar=("KP", "KD"))
+    parser.add_argument("--assist", nargs=2, type=float, metavar=("K", "D"))
     args = parser.parse_args()
-    runs = [("own-angles", None), ("compensated", None)]
+    runs = [("own-angles", None, None), ("compensated", None, None)]
     if args.ankle_feedback:
-        runs = [("compensated", None), ("compensated", tuple(args.ankle_feedback))]
-    for targets, feedback in runs:
-        ended, drift = hold(args.envs, args.steps, targets, args.seed, feedback)
+        runs = [("compensated", None, None), ("compensated", tuple(args.ankle_feedback), None)]
+    if args.assist:
+        runs = [("compensated", None, None), ("compensated", None, tuple(args.assist))]
+    for targets, feedback, assist in runs:
+        ended, drift = hold(args.envs, args.steps, targets, args.seed, feedback, assist or (0.0, 0.0))
         if feedback is not None:
             targets = f"+ankle {feedback[0]:g}/{feedback[1]:g}"
+        if assist is not None:
+            targets = f"+assist {assist[0]:g}/{assist[1]:g}"
         ended = ended or [args.steps]
         print(f"{targets:12s} episodes {len(ended):4d}  steps up mean {np.mean(ended):6.1f} "
               f"(min {min(ended)}, max {max(ended)})  largest joint drift after 20 steps {drift:.3f} rad")

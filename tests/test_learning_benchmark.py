@@ -50,6 +50,7 @@ def test_learning_benchmark_writes_records_config_and_plot(tmp_path, capsys):
             if r["fall_rate"] is not None:
                 assert math.isclose(r["fall_rate"] + r["truncation_rate"], 1.0)
             assert r["footsteps_reached"] is not None and r["reward"] is not None
+            assert r["balance_assist"] == 0.0  # off by default
         assert set(run["thresholds"]) == {"episode_length>=100", "episode_length>=200",
                                           "episode_length>=400", "footsteps_reached>=2",
                                           "footsteps_reached>=5"}
@@ -64,3 +65,14 @@ def test_learning_benchmark_writes_records_config_and_plot(tmp_path, capsys):
     assert len(rows) == 3  # header + paper + fast
     assert "env.termination.max_steps=40" in rows[1] and "torch_threads" not in rows[1]
     assert (tmp_path / "table.png").stat().st_size > 0
+
+
+def test_thresholds_skip_windows_the_balance_assist_helped():
+    bench = load_benchmark()
+    records = [{"frames": 100, "episode_length": 800.0, "balance_assist": 1.0},
+               {"frames": 200, "episode_length": 450.0, "balance_assist": 0.2},
+               {"frames": 300, "episode_length": 150.0, "balance_assist": 0.0},
+               {"frames": 400, "episode_length": 420.0, "balance_assist": 0.0}]
+    assert bench.frames_to(records, "episode_length", 400) == 400
+    assert bench.frames_to(records, "episode_length", 100) == 300
+    assert bench.frames_to(records[:2], "episode_length", 100) is None

@@ -31,6 +31,7 @@ from footsteps.geometry import quat_yaw  # noqa: E402
 from footsteps.sim.backend import make_physics_batch  # noqa: E402
 from footsteps.sim.model import HIDDEN_Z  # noqa: E402
 from footsteps.sim.warp_batch import WARP_INSTALL, WarpPhysicsBatch  # noqa: E402
+from footsteps.task.balance_assist import BalanceAssist  # noqa: E402
 from footsteps.task.curriculum import StairsCurriculum  # noqa: E402
 from footsteps.task.planner import PlannerConfig  # noqa: E402
 from footsteps.task.targets import current_targets  # noqa: E402
@@ -85,6 +86,38 @@ def test_backends_agree_after_1_3_10_steps(warp_env):
             err = (a - b).abs().max().item() / scale
             assert err <= PARITY_TOLERANCE, f"{key} after {step} steps: {err:.2e}"
     cpu_env.close()
+
+
+def test_the_balance_assist_pushes_the_same_on_both_backends(warp_env):
+    """task.balance_assist writes the pelvis force into each world's xfrc_applied; 3 steps with
+    it agree with the MuJoCo backend, and turning it off zeroes the force."""
+    assist = BalanceAssist(1000, 200, hold_frames=math.inf, end_frames=math.inf)
+    task = dataclasses.replace(TASK, balance_assist=assist)
+    cpu_env = FootstepEnv(EnvConfig(num_envs=NUM_ENVS), task=task, seed=SEED)
+    plain = warp_env.task
+    warp_env.task = task
+    try:
+        warp_env.set_seed(SEED)
+        tds = {"mujoco": cpu_env.reset(), "warp": warp_env.reset()}
+        rng = np.random.default_rng(1)
+        for _ in range(3):
+            action = hold_action(cpu_env, rng)
+            for name, env in (("mujoco", cpu_env), ("warp", warp_env)):
+                tds[name] = env.step(tds[name].clone().set("action", action))["next"]
+        root = warp_env.hm.root_body
+        pushed = warp_env.physics.tensors["xfrc_applied"][:, root, :3].double()
+        expected = torch.as_tensor(np.stack([d.xfrc_applied[root, :3] for d in cpu_env.physics.datas]))
+        assert expected.abs().max() > 1.0
+        torch.testing.assert_close(pushed, expected, rtol=PARITY_TOLERANCE, atol=0.05)
+        for key in ("body_height", "joints_pos", "sensors_velocimeter"):
+            a, b = tds["warp"][key].double(), tds["mujoco"][key].double()
+            assert (a - b).abs().max().item() / max(1.0, b.abs().max().item()) <= PARITY_TOLERANCE, key
+        warp_env.task = plain
+        warp_env.step(tds["warp"].clone().set("action", action))
+        assert not warp_env.physics.tensors["xfrc_applied"].any()
+    finally:
+        warp_env.task = plain
+        cpu_env.close()
 
 
 def test_subset_reset_leaves_the_others_untouched(warp_env):

@@ -23,3 +23,8 @@ curriculum:           # thesis section 5.6
   max_height: 0.1
 mode_curriculum:      # mode_probs over training; no stages: planner.mode_probs throughout
   stages: []          # e.g. [{frames: 0, mode_probs: {standing: 1}}, {frames: 2000000, mode_probs: {standing: 0.5, forward: 0.5}}]
+balance_assist:       # a pelvis spring towards the feet, faded out (footsteps/task/balance_assist.py)
+  stiffness: 0.0      # N/m of centre-of-mass lean; 0 with damping 0: off
+  damping: 0.0        # N s/m of horizontal pelvis velocity
+  hold_frames: 0      # full strength until here
+  end_frames: 0       # zero from here on

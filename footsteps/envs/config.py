@@ -13,6 +13,7 @@ from typing import Any
 
 from footsteps.rewards import THESIS_WEIGHTS
 from footsteps.sim.model import WALKER_OBSERVABLES
+from footsteps.task.balance_assist import BalanceAssist
 from footsteps.task.curriculum import ModeCurriculum, StairsCurriculum
 from footsteps.task.phase import PhaseConfig
 from footsteps.task.planner import PlannerConfig
@@ -90,6 +91,7 @@ class TaskConfig:
     targets: TargetConfig = field(default_factory=TargetConfig)
     curriculum: StairsCurriculum = field(default_factory=StairsCurriculum)
     mode_curriculum: ModeCurriculum = field(default_factory=ModeCurriculum)
+    balance_assist: BalanceAssist = field(default_factory=BalanceAssist)
 
 
 @dataclass

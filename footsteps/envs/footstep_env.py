@@ -37,6 +37,7 @@ from footsteps.sim.model import HumanoidModel, build_humanoid_model
 from footsteps.sim.observations import ModelIndex, body_linear_velocity, walker_observations
 from footsteps.sim.stand_hold import stand_hold_targets
 from footsteps.sim.stand_pose import load_stand_pose
+from footsteps.task.balance_assist import assist_force
 from footsteps.task.episode_start import EpisodeStarts
 from footsteps.task.episode_state import EpisodeState
 from footsteps.task.phase import PhaseClock
@@ -205,6 +206,7 @@ class FootstepEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._checked_action(tensordict.get("action"))
+        self._apply_balance_assist()
         self.physics.step(action)
         ep = self.episode
         ep.step_count = ep.step_count + 1
@@ -249,6 +251,11 @@ class FootstepEnv(EnvBase):
         return term.self_collision and self.curriculum_frames >= term.self_collision_after_frames
 
     @property
+    def balance_assist_scale(self) -> float:
+        """The balance assist's strength now, in [0, 1] (task.balance_assist; 0: off)."""
+        return self.task.balance_assist.scale(self.curriculum_frames)
+
+    @property
     def diverged_count(self) -> int:
         """Simulations that diverged so far (each ended its episode as terminated)."""
         return int(self._diverged_total)
@@ -263,6 +270,20 @@ class FootstepEnv(EnvBase):
 
     def _on_host(self) -> bool:
         return self._task_device.type == "cpu"
+
+    def _apply_balance_assist(self) -> None:
+        """Set the pelvis force of the balance assist for this control step, from the state it
+        starts from (footsteps/task/balance_assist.py)."""
+        assist, scale = self.task.balance_assist, self.balance_assist_scale
+        if scale == 0.0:
+            self.physics.set_root_force(None)
+            return
+        sim, root = self.physics.sim, self.hm.root_body
+        adr = self.hm.root_dof_adr
+        velocity = sim.qvel[:, adr : adr + 3]  # a free joint's linear velocity: world frame
+        force = assist_force(sim.subtree_com[:, root], self._sole_points(), velocity,
+                             scale * assist.stiffness, scale * assist.damping)
+        self.physics.set_root_force(force)
 
     def _count_diverged(self, diverged) -> None:
         if not self._on_host():  # no host read per step: counted there, read by diverged_count

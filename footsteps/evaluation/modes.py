@@ -12,6 +12,7 @@ import copy
 import dataclasses
 
 from footsteps.evaluation.schema import EVAL_MODES
+from footsteps.task.balance_assist import BalanceAssist
 from footsteps.task.planner import MODES
 
 
@@ -33,7 +34,8 @@ def planner_mode(mode: str) -> str:
 
 
 def mode_config(cfg, mode: str, num_envs: int, max_steps: int | None = None):
-    """A copy of the run's Config whose env only plans `mode`, with num_envs simulations.
+    """A copy of the run's Config whose env only plans `mode`, with num_envs simulations, and
+    without the balance assist, a training aid (footsteps/task/balance_assist.py).
 
     Returns (config, curriculum_frames): set env.base_env.curriculum_frames to the latter
     before the first reset.
@@ -47,6 +49,7 @@ def mode_config(cfg, mode: str, num_envs: int, max_steps: int | None = None):
     if max_steps is not None:
         termination = dataclasses.replace(termination, max_steps=int(max_steps))
     cfg.env = dataclasses.replace(cfg.env, num_envs=int(num_envs), termination=termination)
+    cfg.task.balance_assist = BalanceAssist()
     curriculum = cfg.task.curriculum
     frames = int(curriculum.end_frames) + 1 if mode == "stairs" else 0
     if mode == "stairs" and curriculum.max_height <= 0:

@@ -106,6 +106,9 @@ class PhysicsBatch:
         self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
         self._ctrl: np.ndarray | None = None
         self._reuse_acceleration = ctrl_only_sets_act_dot(hm.model)
+        # [N, 3] world force on the root held over the next control step (balance assist).
+        self._root_force: np.ndarray | None = None
+        self._force_changed = False
 
     @property
     def num_envs(self) -> int:
@@ -117,6 +120,14 @@ class PhysicsBatch:
             self._pool = None
 
     # -- stepping ---------------------------------------------------------------------------
+
+    def set_root_force(self, force) -> None:
+        """Apply the world-frame force `force` [N, 3] at the root body's centre of mass over the
+        next control steps (xfrc_applied), or none (None)."""
+        if force is None and self._root_force is None:
+            return
+        self._root_force = None if force is None else np.asarray(force, dtype=np.float64)
+        self._force_changed = True
 
     def step(self, ctrl) -> None:
         """Advance every env by one control step with joint targets `ctrl` [N, nu] (numpy, or a
@@ -132,14 +143,20 @@ class PhysicsBatch:
         else:
             for future in [self._pool.submit(self._step_chunk, c) for c in self._chunks]:
                 future.result()
+        self._force_changed = False
         self._after_change(range(self.num_envs))
 
     def _step_chunk(self, chunk: range) -> None:
         model, substeps = self.model, self.hm.control_substeps
+        # A new applied force changes the acceleration stage computed after the last step.
+        reuse = self._reuse_acceleration and not self._force_changed
+        force, root = self._root_force, self.hm.root_body
         for i in chunk:
             data = self.datas[i]
             data.ctrl[:] = self._ctrl[i]
-            if self._reuse_acceleration:
+            if self._force_changed:
+                data.xfrc_applied[root, :3] = 0.0 if force is None else force[i]
+            if reuse:
                 # = mj_step2: the acceleration stage of this state was computed after the last
                 # step (or by the reset's mj_forward) and only act_dot depends on ctrl.
                 mujoco.mj_fwdActuation(model, data)

@@ -130,6 +130,7 @@ class WarpPhysicsBatch:
             "xmat": to(d.xmat).reshape(n, -1, 9), "cvel": to(d.cvel),
             "subtree_com": to(d.subtree_com), "actuator_force": to(d.actuator_force),
             "mocap_pos": to(d.mocap_pos), "mocap_quat": to(d.mocap_quat),
+            "xfrc_applied": to(d.xfrc_applied),
             "nacon": to(d.nacon), "nefc": to(d.nefc), "contact_geom": to(c.geom),
             "contact_pos": to(c.pos), "contact_world": to(c.worldid),
         }
@@ -147,6 +148,15 @@ class WarpPhysicsBatch:
     def arrays(self) -> SimArrays:
         """A float64 numpy copy of the state the env reads (made on each access)."""
         return SimArrays(**{k: v.detach().cpu().double().numpy() for k, v in vars(self.sim).items()})
+
+    def set_root_force(self, force) -> None:
+        """Apply the world-frame force `force` [N, 3] (a tensor on this device) at the root
+        body's centre of mass over the next control steps (xfrc_applied), or none (None)."""
+        applied = self.tensors["xfrc_applied"][:, self.hm.root_body, :3]
+        if force is None:
+            applied.zero_()
+        else:
+            applied.copy_(torch.as_tensor(force, dtype=torch.float32, device=self.torch_device))
 
     def step(self, ctrl) -> None:
         """Advance every world by one control step with joint targets `ctrl` [N, nu] (a tensor

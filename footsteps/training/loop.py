@@ -165,6 +165,7 @@ class Trainer:
                 "time/collect_s": collect_time,
                 "time/update_s": update_time,
                 "train/stair_height": self.cfg.task.curriculum.height(self.frames),
+                "train/balance_assist": self.cfg.task.balance_assist.scale(self.frames),
                 "train/diverged": float(self.base_env.diverged_count),
                 "train/self_collision_terminates": float(self.base_env.self_collision_terminates),
             }

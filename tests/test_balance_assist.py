@@ -1,0 +1,108 @@
+"""task.balance_assist: the schedule, the force on hand values, and what it does in the env."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from footsteps.envs.config import EnvConfig, TaskConfig
+from footsteps.envs.factory import make_env
+from footsteps.task.balance_assist import BalanceAssist, assist_force
+from footsteps.task.planner import PlannerConfig
+
+STANDING = {"standing": 1.0}
+ALWAYS = math.inf
+
+
+def test_scale_holds_then_fades_linearly_to_zero():
+    assist = BalanceAssist(stiffness=1000, damping=200, hold_frames=100, end_frames=300)
+    assert [assist.scale(f) for f in (0, 99, 100, 150, 200, 299, 300, 10_000)] == [
+        1.0, 1.0, 1.0, 0.75, 0.5, 0.005, 0.0, 0.0]
+    assert BalanceAssist().scale(0) == 0.0  # the default is off
+    assert not BalanceAssist(hold_frames=5, end_frames=9).enabled
+    assert BalanceAssist(stiffness=1, hold_frames=ALWAYS, end_frames=ALWAYS).scale(1e12) == 1.0
+
+
+def test_bad_assist_settings_are_clear_errors():
+    with pytest.raises(ValueError, match="stiffness and damping must be >= 0"):
+        BalanceAssist(stiffness=-1)
+    with pytest.raises(ValueError, match="hold_frames .* must be <= end_frames"):
+        BalanceAssist(stiffness=1, hold_frames=10, end_frames=5)
+
+
+@pytest.mark.parametrize("xp", [np, torch])
+def test_force_pulls_the_com_back_over_the_feet_and_damps_horizontally(xp):
+    def arr(x):
+        return xp.asarray(x, dtype=xp.float64) if xp is np else torch.tensor(x, dtype=torch.float64)
+
+    com = arr([[0.10, -0.02, 0.9], [0.0, 0.0, 0.8]])
+    feet = arr([[[0.0, 0.1, 0.0], [0.04, -0.1, 0.0]], [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]])
+    velocity = arr([[0.5, 0.0, -1.0], [0.0, -0.2, 3.0]])
+    force = assist_force(com, feet, velocity, 1000.0, 200.0)
+    # lean = com - feet midpoint = (0.08, -0.02) and (0, 0); z is never pushed
+    expected = [[-1000 * 0.08 - 200 * 0.5, 1000 * 0.02, 0.0], [0.0, 200 * 0.2, 0.0]]
+    np.testing.assert_allclose(np.asarray(force), expected, rtol=1e-12)
+
+
+def _stand(assist: BalanceAssist, steps: int, num_envs=4, seed=0):
+    """Zero actions (the stand targets) on standing plans: the steps each env stayed up, the
+    largest applied pelvis force per step, and the env (closed)."""
+    task = TaskConfig(planner=PlannerConfig(mode_probs=STANDING), balance_assist=assist)
+    env = make_env(EnvConfig(num_envs=num_envs, num_threads=1), task, seed=seed,
+                   action_offset="stand", action_scale=0.5)
+    try:
+        env.set_seed(seed)
+        td = env.reset()
+        up = torch.full((num_envs,), steps)
+        forces = []
+        for t in range(steps):
+            td["action"] = torch.zeros(num_envs, 56)
+            td = env.step(td)["next"]
+            forces.append(max(np.abs(d.xfrc_applied).max() for d in env.base_env.physics.datas))
+            up[td["done"].squeeze(-1) & (up == steps)] = t + 1
+        return up, forces, env
+    finally:
+        env.close()
+
+
+def test_the_assist_keeps_the_stand_pose_up():
+    steps = 150
+    unassisted, forces, _ = _stand(BalanceAssist(), steps)
+    assert max(forces) == 0.0
+    assisted, forces, env = _stand(BalanceAssist(1000, 200, hold_frames=ALWAYS, end_frames=ALWAYS), steps)
+    assert env.base_env.balance_assist_scale == 1.0 and max(forces) > 1.0  # a real pelvis force
+    # Measured (8 envs): the stand targets alone fall after 76 steps on average; with 1000/200
+    # every env stood 800 steps.
+    assert bool((unassisted < steps).all()), unassisted
+    assert bool((assisted == steps).all()), assisted
+
+
+def test_a_faded_assist_applies_no_force():
+    task = TaskConfig(planner=PlannerConfig(mode_probs=STANDING),
+                      balance_assist=BalanceAssist(1000, 200, hold_frames=10, end_frames=20))
+    env = make_env(EnvConfig(num_envs=2, num_threads=1), task, seed=1, action_offset="stand")
+    try:
+        base = env.base_env
+        td = env.reset()
+        for frames, pushed in ((0, True), (15, True), (20, False), (0, True)):
+            base.curriculum_frames = frames
+            td["action"] = torch.zeros(2, 56)
+            td = env.step(td)["next"]
+            applied = max(np.abs(d.xfrc_applied).max() for d in base.physics.datas)
+            assert (applied > 0) == pushed, (frames, applied)
+    finally:
+        env.close()
+
+
+def test_evaluation_runs_without_the_assist():
+    from footsteps.config import Config
+    from footsteps.evaluation.modes import mode_config
+
+    cfg = Config()
+    cfg.task.balance_assist = BalanceAssist(1000, 200, hold_frames=ALWAYS, end_frames=ALWAYS)
+    evaluated, _ = mode_config(cfg, "forward", num_envs=2)
+    assert not evaluated.task.balance_assist.enabled
+    assert cfg.task.balance_assist.enabled  # the run's own config is untouched
