@@ -140,7 +140,7 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
     def record(metrics: dict, batch) -> None:
         counts = EpisodeCounts.from_batch(batch)
         recent.append(counts)
-        assists.append(cfg.task.balance_assist.scale(metrics["frames"] - batch.numel()))
+        assists.append(metrics.get("train/balance_assist", 0.0))
         while sum(c.frames for c in recent[1:]) >= window:
             recent.pop(0)
             assists.pop(0)
@@ -153,6 +153,7 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
             row[name.replace("/", "_")] = None if math.isnan(value) else float(value)
         row["batch_episode_length"] = counts.summary(max_steps)["episode_length"]
         row["balance_assist"] = max(assists)  # 0: the whole window ran unassisted
+        row["batch_balance_assist"] = assists[-1]
         for name, key in LOSS_KEYS.items():
             row[name] = float(metrics[key]) if key in metrics else None
         run["records"].append(row)

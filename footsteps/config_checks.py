@@ -134,6 +134,13 @@ def config_problems(cfg: Any) -> list[str]:
                 "is empty" if not keys else "repeats a key")
         problems.append(f"env.observation_keys={keys!r} {what}: choose from {valid_keys}")
 
+    if (not missing("task.balance_assist.schedule") and not missing("collector.backend")
+            and _select(cfg, "task.balance_assist.schedule") == "success"
+            and _select(cfg, "collector.backend") != "direct"):
+        problems.append("task.balance_assist.schedule=success needs collector=direct: the trainer "
+                        "sets the assist's scale on its own env, which worker envs do not see; use "
+                        "schedule=frames with worker collectors")
+
     fpb, mb = _select(cfg, "algo.frames_per_batch"), _select(cfg, "algo.minibatch_size")
     envs, total = _select(cfg, "env.num_envs"), _select(cfg, "algo.total_frames")
     if _POSITIVE_INT[0](fpb) and _POSITIVE_INT[0](envs) and fpb % envs:

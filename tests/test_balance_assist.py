@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,8 +11,11 @@ import torch
 
 from footsteps.envs.config import EnvConfig, TaskConfig
 from footsteps.envs.factory import make_env
-from footsteps.task.balance_assist import BalanceAssist, assist_force
+from footsteps.task.balance_assist import AssistLevel, BalanceAssist, assist_force
 from footsteps.task.planner import PlannerConfig
+from footsteps.training.episode_stats import EpisodeCounts
+
+ROOT = Path(__file__).resolve().parents[1]
 
 STANDING = {"standing": 1.0}
 ALWAYS = math.inf
@@ -106,3 +110,74 @@ def test_evaluation_runs_without_the_assist():
     evaluated, _ = mode_config(cfg, "forward", num_envs=2)
     assert not evaluated.task.balance_assist.enabled
     assert cfg.task.balance_assist.enabled  # the run's own config is untouched
+
+
+def _counts(frames, ended, steps_each):
+    return EpisodeCounts(frames=frames, ended=ended, finished_steps=ended * steps_each,
+                         truncated=ended)
+
+
+def test_success_schedule_lowers_the_scale_only_after_enough_long_episodes():
+    assist = BalanceAssist(1000, 200, hold_frames=100, end_frames=10_000, schedule="success",
+                           success_length=600, step=0.25, min_episodes=4)
+    level = AssistLevel(assist)
+    assert level.observe(_counts(3200, 4, 800), frames=50, max_steps=800) == 1.0  # still holding
+    assert level.observe(_counts(3200, 3, 800), frames=200, max_steps=800) == 1.0  # 3 < 4 episodes
+    assert level.observe(_counts(1600, 2, 800), frames=300, max_steps=800) == 0.75  # 5 merged
+    assert level.observe(_counts(3200, 40, 80), frames=400, max_steps=800) == 0.75  # 80 < 600 steps
+    assert level.observe(_counts(3200, 4, 800), frames=500, max_steps=800) == 0.75  # merged: 145.5
+    level = AssistLevel(assist, 0.75)  # a fresh count at 0.75
+    for expected in (0.5, 0.25, 0.0, 0.0):
+        assert level.observe(_counts(3200, 4, 800), frames=600, max_steps=800) == expected
+    assert assist.scale(600, level=0.5) == 0.5 and assist.scale(10_000, level=0.5) == 0.0
+    with pytest.raises(ValueError, match="schedule must be one of frames, success"):
+        BalanceAssist(schedule="adaptive")
+
+
+def _trainer_config(run_dir, extra=()):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from footsteps.config import register_configs
+
+    register_configs()
+    args = ["arch=simple", "experiment=smoke", "logger=none", f"run_dir={run_dir}", "env.num_envs=4",
+            "algo.frames_per_batch=64", "algo.minibatch_size=64", "algo.total_frames=128",
+            "torch_threads=1", "env.termination.max_steps=8", "task.balance_assist.stiffness=1000",
+            "task.balance_assist.damping=200", "task.balance_assist.schedule=success",
+            "task.balance_assist.end_frames=1e9", "task.balance_assist.success_length=4",
+            "task.balance_assist.min_episodes=2", "task.balance_assist.step=0.25", *extra]
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return OmegaConf.to_object(compose("config", overrides=args))
+
+
+def test_the_trainer_lowers_the_level_and_a_resumed_run_keeps_it(tmp_path):
+    from footsteps.training.loop import Trainer
+    from footsteps.training.stop import StopRequest
+
+    run_dir = tmp_path / "run"
+    trainer = Trainer(_trainer_config(run_dir), run_dir)
+    try:
+        with StopRequest() as stop:
+            trainer.train(stop)
+        # 2 batches of 4 envs x 16 steps, episodes of 8 steps (truncated): 2 successes
+        assert trainer.assist_level.value == 0.5
+        assert trainer.base_env.balance_assist_level == 0.5
+    finally:
+        trainer.close()
+    resumed = Trainer(_trainer_config(run_dir, ["algo.total_frames=192"]), run_dir)
+    try:
+        assert resumed.assist_level.value == 0.5
+        with StopRequest() as stop:
+            metrics = resumed.train(stop)
+        assert metrics["train/balance_assist"] == 0.5  # the scale the third batch was collected at
+        assert resumed.assist_level.value == 0.25
+    finally:
+        resumed.close()
+
+
+def test_success_schedule_with_worker_collectors_is_a_clear_error():
+    from footsteps.config_checks import ConfigError, check_config
+
+    with pytest.raises(ConfigError, match="schedule=success needs collector=direct"):
+        check_config(_trainer_config("unused", ["collector=multiprocess"]))

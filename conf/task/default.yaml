@@ -28,3 +28,7 @@ balance_assist:       # a pelvis spring towards the feet, faded out (footsteps/t
   damping: 0.0        # N s/m of horizontal pelvis velocity
   hold_frames: 0      # full strength until here
   end_frames: 0       # zero from here on
+  schedule: frames    # frames: hold, then linear to 0 | success: lowered by `step` each time episodes reach success_length
+  success_length: 600 # success: the mean episode length [steps] at the current scale that lowers it
+  step: 0.05          # success: how much each success lowers the scale
+  min_episodes: 32    # success: ended episodes that mean is taken over

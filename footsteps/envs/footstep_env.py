@@ -105,6 +105,8 @@ class FootstepEnv(EnvBase):
         self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators, like)
         # Collected frames, which set the stairs height of new plans; the trainer keeps it current.
         self.curriculum_frames = 0
+        # task.balance_assist.schedule=success: the scale, set by the trainer after each update
+        self.balance_assist_level = 1.0
         # > 0: count the frames here instead (collector workers, footsteps.training.collectors):
         # each step adds frame_scale * num_envs, frame_scale = number of workers.
         self.frame_scale = 0
@@ -253,7 +255,7 @@ class FootstepEnv(EnvBase):
     @property
     def balance_assist_scale(self) -> float:
         """The balance assist's strength now, in [0, 1] (task.balance_assist; 0: off)."""
-        return self.task.balance_assist.scale(self.curriculum_frames)
+        return self.task.balance_assist.scale(self.curriculum_frames, self.balance_assist_level)
 
     @property
     def diverged_count(self) -> int:

@@ -13,8 +13,11 @@ The force, applied at the pelvis, is -k * lean - d * v: lean is how far the whol
 of mass is from the midpoint of the soles, horizontally, and v the pelvis' horizontal velocity.
 It is held over each control step (xfrc_applied). A torque on the pelvis was tried first: the
 pelvis' small inertia makes any useful damping unstable at the 0.03 s control step. The scale is
-1 before `hold_frames`, falls linearly to 0 at `end_frames`, and is 0 after; stiffness and
-damping 0 turn it off (the default). Evaluation and videos always run without it.
+1 before `hold_frames`, falls linearly to 0 at `end_frames`, and is 0 after (schedule
+`frames`), or (schedule `success`, Yu et al.'s own curriculum) it drops by `step` each time
+the policy's mean episode length at the current scale reaches `success_length` steps, over at
+least `min_episodes` ended episodes, and is 0 from `end_frames` on. Stiffness and damping 0 turn
+it off (the default). Evaluation and videos always run without it.
 """
 
 from __future__ import annotations
@@ -30,8 +33,21 @@ class BalanceAssist:
     damping: float = 0.0  # N s / m of horizontal pelvis velocity
     hold_frames: float = 0.0  # full strength until here
     end_frames: float = 0.0  # zero from here on
+    schedule: str = "frames"  # frames: linear fade by frames | success: lowered as the policy succeeds
+    success_length: float = 600.0  # success: mean episode length [steps] that lowers the scale
+    step: float = 0.05  # success: how much each success lowers it
+    min_episodes: int = 32  # success: ended episodes the mean is taken over
 
     def __post_init__(self):
+        if self.schedule not in SCHEDULES:
+            raise ValueError(
+                f"task.balance_assist.schedule must be one of {', '.join(SCHEDULES)} (got {self.schedule!r})"
+            )
+        if not (0 < self.step <= 1 and self.success_length > 0 and self.min_episodes >= 1):
+            raise ValueError(
+                f"task.balance_assist needs 0 < step <= 1, success_length > 0 and min_episodes >= 1 "
+                f"(got {self.step}, {self.success_length}, {self.min_episodes})"
+            )
         if self.stiffness < 0 or self.damping < 0:
             raise ValueError(
                 f"task.balance_assist.stiffness and damping must be >= 0 (got {self.stiffness}, "
@@ -47,13 +63,43 @@ class BalanceAssist:
     def enabled(self) -> bool:
         return self.stiffness > 0 or self.damping > 0
 
-    def scale(self, frames: float) -> float:
-        """The assist's strength in [0, 1] after `frames` collected frames."""
+    def scale(self, frames: float, level: float = 1.0) -> float:
+        """The assist's strength in [0, 1] after `frames` collected frames; `level` is the
+        success schedule's current scale (AssistLevel.value)."""
         if not self.enabled or frames >= self.end_frames:
             return 0.0
+        if self.schedule == "success":
+            return level
         if frames < self.hold_frames:
             return 1.0
         return (self.end_frames - frames) / (self.end_frames - self.hold_frames)
+
+
+SCHEDULES = ("frames", "success")
+
+
+class AssistLevel:
+    """The success schedule's scale, kept by the trainer (and in its checkpoints): lowered by
+    `step` once the episodes at the current scale reach `success_length` on average.
+
+    `observe(counts, frames)` takes each update's episode counts
+    (footsteps.training.episode_stats.EpisodeCounts) and returns the new value.
+    """
+
+    def __init__(self, assist: BalanceAssist, value: float = 1.0):
+        self.assist, self.value = assist, float(value)
+        self._counts = None  # merged since the scale last changed
+
+    def observe(self, counts, frames: float, max_steps: int) -> float:
+        assist = self.assist
+        if assist.schedule != "success" or not assist.enabled or frames < assist.hold_frames:
+            return self.value
+        self._counts = counts if self._counts is None else self._counts.merge(counts)
+        summary = self._counts.summary(max_steps)
+        if self._counts.ended >= assist.min_episodes and summary["episode_length"] >= assist.success_length:
+            self.value = max(0.0, round(self.value - assist.step, 9))
+            self._counts = None
+        return self.value
 
 
 def assist_force(com, feet, velocity, stiffness: float, damping: float):

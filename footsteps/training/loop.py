@@ -26,7 +26,8 @@ from footsteps.training.checkpoint import (
     set_rng_state,
 )
 from footsteps.training.collectors import make_collector
-from footsteps.training.episode_stats import episode_stats
+from footsteps.task.balance_assist import AssistLevel
+from footsteps.training.episode_stats import EpisodeCounts, episode_stats
 from footsteps.training.metrics_logger import MetricsLogger
 from footsteps.training.resume_check import check_resume_config, with_current_defaults
 from footsteps.training.run_lock import RunLock
@@ -69,6 +70,7 @@ class Trainer:
             self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.algo.lr)
             self.frames = 0
             self.updates = 0
+            self.assist_level = AssistLevel(cfg.task.balance_assist)
             if resume_state is not None:
                 self._resume(resume_state)
         except BaseException:
@@ -98,6 +100,7 @@ class Trainer:
         self.optimizer.load_state_dict(state["optimizer"])
         self.return_norm.load_state_dict(state["return_norm"])
         self.frames, self.updates = int(state["frames"]), int(state["updates"])
+        self.assist_level.value = float(state.get("balance_assist_level", 1.0))
         set_rng_state(state["rng"])
         self.base_env.load_rng_state(state["env_rng"])
         log.info("resumed %s at %d frames (%d updates)", path, self.frames, self.updates)
@@ -111,6 +114,7 @@ class Trainer:
             "return_norm": self.return_norm.state_dict(),
             "frames": self.frames,
             "updates": self.updates,
+            "balance_assist_level": self.assist_level.value,
             "rng": rng_state(),
             "env_rng": self.base_env.rng_state(),
             "config": self.config_dict,
@@ -132,6 +136,7 @@ class Trainer:
             log.info("run already complete (%d frames)", self.frames)
             return metrics
         self.base_env.curriculum_frames = self.frames
+        self.base_env.balance_assist_level = self.assist_level.value
         # Whole batches only (what the loop trains on anyway), so torchrl does not warn that
         # total_frames is not divisible by frames_per_batch.
         remaining -= remaining % cfg.algo.frames_per_batch
@@ -152,10 +157,14 @@ class Trainer:
                 # they were before this batch, so the checkpoint below describes one point and
                 # the batch is collected again on resume.
                 break
+            # the assist's scale when this batch's collection began (the largest during it)
+            assist = self.cfg.task.balance_assist.scale(self.frames, self.assist_level.value)
             self.frames += data.numel()
             self.updates += 1
             self.lock.refresh()
             self.base_env.curriculum_frames = self.frames
+            self.base_env.balance_assist_level = self.assist_level.observe(
+                EpisodeCounts.from_batch(data), self.frames, cfg.env.termination.max_steps)
             self.collector.update_policy_weights_()
             metrics = {
                 **episode_metrics(data, cfg.env.termination.max_steps),
@@ -165,7 +174,7 @@ class Trainer:
                 "time/collect_s": collect_time,
                 "time/update_s": update_time,
                 "train/stair_height": self.cfg.task.curriculum.height(self.frames),
-                "train/balance_assist": self.cfg.task.balance_assist.scale(self.frames),
+                "train/balance_assist": assist,
                 "train/diverged": float(self.base_env.diverged_count),
                 "train/self_collision_terminates": float(self.base_env.self_collision_terminates),
             }
