@@ -198,9 +198,10 @@ def plot(result: dict, path: Path) -> None:
     for level in LENGTH_THRESHOLDS:
         axes[0].axhline(level, color="0.8", lw=0.8, zorder=0)
     # below the panels, so the legend covers no curve
-    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=min(4, len(result["runs"])),
-               fontsize=8, frameon=False)
-    legend_rows = (len(result["runs"]) + 3) // 4
+    handles, labels = axes[0].get_legend_handles_labels()
+    columns = min(4 if max(map(len, labels), default=0) < 60 else 1, len(result["runs"]))
+    fig.legend(handles, labels, loc="lower center", ncol=columns, fontsize=8, frameon=False)
+    legend_rows = -(-len(result["runs"]) // columns)
     helped = any(r.get("balance_assist") for run in result["runs"] for r in run["records"])
     fig.suptitle(f"{result['arch']}, modes: {result['modes'] or 'recipe default'}"
                  + (" (dashed: with the balance assist)" if helped else ""), fontsize=10)
@@ -244,7 +245,8 @@ _QUIET_OVERRIDES = ("torch_threads=", "env.num_threads=")
 
 def run_label(result: dict, run: dict) -> str:
     """recipe, seed and the --set overrides that tell probes of one recipe apart."""
-    sets = [o for o in result.get("extra_overrides", []) if not o.startswith(_QUIET_OVERRIDES)]
+    sets = [o.replace("task.balance_assist.", "assist.") for o in result.get("extra_overrides", [])
+            if not o.startswith(_QUIET_OVERRIDES)]
     return " ".join([f"{run['recipe']} s{run['seed']}", *sets])
 
 
