@@ -36,8 +36,10 @@ def installed(tmp_path_factory):
         shutil.copy2(ROOT / name, source / name)
     dist = tmp / "dist"
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "--no-input"]
+    # A PYTHONPATH holding the checkout makes pip see footsteps installed and skip the wheel.
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(dist), str(source)],
-                   check=True, capture_output=True, text=True, cwd=tmp)
+                   check=True, capture_output=True, text=True, cwd=tmp, env=env)
     (wheel,) = dist.glob("footsteps-*.whl")
 
     venv = tmp / "venv"
@@ -46,9 +48,8 @@ def installed(tmp_path_factory):
                              check=True, capture_output=True, text=True).stdout.strip()
     Path(purelib, "shared-site-packages.pth").write_text("\n".join(site.getsitepackages()) + "\n")
     subprocess.run([*pip, "--python", str(venv / "bin" / "python"), "install", "--no-deps", "--no-index", "-q", str(wheel)],
-                   check=True, capture_output=True, text=True, cwd=tmp)
+                   check=True, capture_output=True, text=True, cwd=tmp, env=env)
 
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     env["PATH"] = f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}"
     env["WANDB_MODE"] = "offline"
     elsewhere = tmp / "elsewhere"
