@@ -125,9 +125,10 @@ def test_success_schedule_lowers_the_scale_only_after_enough_long_episodes():
     assert level.observe(_counts(3200, 3, 800), frames=200, max_steps=800) == 1.0  # 3 < 4 episodes
     assert level.observe(_counts(1600, 2, 800), frames=300, max_steps=800) == 0.75  # 5 merged
     assert level.observe(_counts(3200, 40, 80), frames=400, max_steps=800) == 0.75  # 80 < 600 steps
-    assert level.observe(_counts(3200, 4, 800), frames=500, max_steps=800) == 0.75  # merged: 145.5
-    level = AssistLevel(assist, 0.75)  # a fresh count at 0.75
-    for expected in (0.5, 0.25, 0.0, 0.0):
+    assert level.observe(_counts(1600, 2, 800), frames=450, max_steps=800) == 0.75  # 42 merged: 114
+    # the latest 4 episodes are long: the short ones before them no longer count
+    assert level.observe(_counts(1600, 2, 800), frames=500, max_steps=800) == 0.5
+    for expected in (0.25, 0.0, 0.0):
         assert level.observe(_counts(3200, 4, 800), frames=600, max_steps=800) == expected
     assert assist.scale(600, level=0.5) == 0.5 and assist.scale(10_000, level=0.5) == 0.0
     with pytest.raises(ValueError, match="schedule must be one of frames, success"):

@@ -15,8 +15,9 @@ It is held over each control step (xfrc_applied). A torque on the pelvis was tri
 pelvis' small inertia makes any useful damping unstable at the 0.03 s control step. The scale is
 1 before `hold_frames`, falls linearly to 0 at `end_frames`, and is 0 after (schedule
 `frames`), or (schedule `success`, Yu et al.'s own curriculum) it drops by `step` each time
-the policy's mean episode length at the current scale reaches `success_length` steps, over at
-least `min_episodes` ended episodes, and is 0 from `end_frames` on. Stiffness and damping 0 turn
+the policy's mean episode length at the current scale, over its latest `min_episodes` ended
+episodes (or a few more: whole updates), reaches `success_length` steps, and is 0 from
+`end_frames` on. Stiffness and damping 0 turn
 it off (the default). Evaluation and videos always run without it.
 """
 
@@ -88,17 +89,24 @@ class AssistLevel:
 
     def __init__(self, assist: BalanceAssist, value: float = 1.0):
         self.assist, self.value = assist, float(value)
-        self._counts = None  # merged since the scale last changed
+        # The latest updates' counts at this scale, as few as hold min_episodes ended episodes:
+        # a trailing mean, so a bad start at a new scale is forgotten once the policy adapts.
+        # (Not checkpointed: a resumed run gathers its evidence again.)
+        self._recent: list = []
 
     def observe(self, counts, frames: float, max_steps: int) -> float:
         assist = self.assist
         if assist.schedule != "success" or not assist.enabled or frames < assist.hold_frames:
             return self.value
-        self._counts = counts if self._counts is None else self._counts.merge(counts)
-        summary = self._counts.summary(max_steps)
-        if self._counts.ended >= assist.min_episodes and summary["episode_length"] >= assist.success_length:
+        self._recent.append(counts)
+        while len(self._recent) > 1 and sum(c.ended for c in self._recent[1:]) >= assist.min_episodes:
+            self._recent.pop(0)
+        merged = self._recent[0]
+        for later in self._recent[1:]:
+            merged = merged.merge(later)
+        if merged.ended >= assist.min_episodes and merged.summary(max_steps)["episode_length"] >= assist.success_length:
             self.value = max(0.0, round(self.value - assist.step, 9))
-            self._counts = None
+            self._recent = []
         return self.value
 
 
