@@ -277,7 +277,7 @@ class FootstepEnv(EnvBase):
         """Set the pelvis force of the balance assist for this control step, from the state it
         starts from (footsteps/task/balance_assist.py)."""
         assist, scale = self.task.balance_assist, self.balance_assist_scale
-        if scale == 0.0:
+        if scale == 0.0:  # the batches skip the write when no force is applied
             self.physics.set_root_force(None)
             return
         sim, root = self.physics.sim, self.hm.root_body

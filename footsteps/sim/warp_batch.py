@@ -102,6 +102,7 @@ class WarpPhysicsBatch:
         self._num_envs = num_envs
         self._constraints_per_world = constraints_per_world
         self.tensors = self._views()
+        self._root_force_set = False  # set_root_force wrote a force that is still applied
         self.sim = SimArrays(**{f.name: self.tensors[f.name] for f in fields(SimArrays)})
         dev = self.torch_device
         self.contacts = ContactSummary(num_envs)
@@ -154,8 +155,11 @@ class WarpPhysicsBatch:
         body's centre of mass over the next control steps (xfrc_applied), or none (None)."""
         applied = self.tensors["xfrc_applied"][:, self.hm.root_body, :3]
         if force is None:
-            applied.zero_()
+            if self._root_force_set:  # a write per step only while an assist is on
+                applied.zero_()
+                self._root_force_set = False
         else:
+            self._root_force_set = True
             applied.copy_(torch.as_tensor(force, dtype=torch.float32, device=self.torch_device))
 
     def step(self, ctrl) -> None:

@@ -27,7 +27,7 @@ from footsteps.training.checkpoint import (
 )
 from footsteps.training.collectors import make_collector
 from footsteps.task.balance_assist import AssistLevel
-from footsteps.training.episode_stats import EpisodeCounts, episode_stats
+from footsteps.training.episode_stats import EpisodeCounts
 from footsteps.training.metrics_logger import MetricsLogger
 from footsteps.training.resume_check import check_resume_config, with_current_defaults
 from footsteps.training.run_lock import RunLock
@@ -163,11 +163,12 @@ class Trainer:
             self.updates += 1
             self.lock.refresh()
             self.base_env.curriculum_frames = self.frames
+            counts = EpisodeCounts.from_batch(data)  # once: the metrics and the assist share it
             self.base_env.balance_assist_level = self.assist_level.observe(
-                EpisodeCounts.from_batch(data), self.frames, cfg.env.termination.max_steps)
+                counts, self.frames, cfg.env.termination.max_steps)
             self.collector.update_policy_weights_()
             metrics = {
-                **episode_metrics(data, cfg.env.termination.max_steps),
+                **episode_metrics(data, cfg.env.termination.max_steps, counts),
                 **losses,
                 "time/fps": data.numel() / (collect_time + update_time),
                 "time/collect_fps": data.numel() / collect_time,
@@ -307,13 +308,13 @@ class Trainer:
             self.lock.release()
 
 
-def episode_metrics(data: TensorDictBase, max_steps: int) -> dict:
+def episode_metrics(data: TensorDictBase, max_steps: int, counts: EpisodeCounts | None = None) -> dict:
     """train/ metrics of one batch: per-step reward and terms, and its episodes (episode_stats:
     the length counts the unfinished episodes; rates and termination causes are per ended one)."""
     nxt = data.get("next")
     metrics = {"train/reward": float(nxt.get("reward_raw").mean())}
     for name, value in nxt.get("reward_terms").items():
         metrics[f"train/reward_terms/{name}"] = float(value.mean())
-    stats = episode_stats(data, max_steps)
+    stats = (counts or EpisodeCounts.from_batch(data)).summary(max_steps)
     metrics.update({f"train/{k}": v for k, v in stats.items() if not math.isnan(v)})
     return metrics
