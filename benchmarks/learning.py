@@ -16,6 +16,11 @@ holds the curves.
 It prints, per run, the first frame count at which the mean episode length reaches 100, 200 and
 400 steps and footsteps reached per episode reaches 2 and 5, and with --compare the ratio of
 each recipe's frames-to-threshold to the first recipe's, per seed (equal frames and seeds).
+
+--eval-every N rolls the policy out every N frames as `python -m footsteps.evaluate` does:
+deterministic, without the balance assist, --eval-episodes episodes per walking mode of the
+run. With the assist on, that is the only curve that says what the policy does on its own
+(records' `eval`, markers in the plot; its seconds are left out of `wall_s`).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import json
 import math
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import time
@@ -101,6 +107,41 @@ def thresholds(records: list[dict]) -> dict[str, dict]:
     return out
 
 
+def evaluate_unassisted(cfg, actor, episodes: int, seed: int) -> dict[str, dict]:
+    """The policy's deterministic episodes without the balance assist, per walking mode that
+    cfg's planner draws (footsteps.evaluation.modes.mode_config turns the assist off):
+    {mode: {episode_length, fall_rate, footsteps_reached, episodes}}."""
+    import copy
+
+    import numpy as np
+    import torch
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from footsteps.evaluation.metrics import mode_metrics
+    from footsteps.evaluation.modes import mode_config
+    from footsteps.evaluation.rollout import episodes_of, roll_out
+    from footsteps.training.builders import make_env
+
+    policy = copy.deepcopy(actor).eval()  # training goes on with the original
+    out = {}
+    for mode in (m for m, p in cfg.task.planner.mode_probs.items() if p > 0):
+        num_envs = min(episodes, cfg.env.num_envs)
+        eval_cfg, curriculum_frames = mode_config(cfg, mode, num_envs)
+        env = make_env(eval_cfg, seed=seed)
+        try:
+            env.base_env.curriculum_frames = curriculum_frames
+            quota = np.array([len(range(i, episodes, num_envs)) for i in range(num_envs)])
+            limit = int(eval_cfg.env.termination.max_steps) * (int(quota.max()) + 1) + 10
+            with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+                traces = episodes_of(roll_out(env, policy, quota, limit), mode, quota)
+        finally:
+            env.close()
+        m = mode_metrics(traces)
+        out[mode] = {k: m[k] for k in ("episode_length", "fall_rate", "footsteps_reached")}
+        out[mode]["episodes"] = len(traces)
+    return out
+
+
 def machine() -> dict:
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
     return {"platform": platform.platform(), "python": platform.python_version(),
@@ -119,8 +160,9 @@ def commit() -> str:
 
 
 def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_update,
-            window: int = WINDOW_FRAMES) -> dict:
-    """Train one recipe on one seed; the run (appended to `runs` first) fills as it trains."""
+            window: int = WINDOW_FRAMES, eval_every: int = 0, eval_episodes: int = 16) -> dict:
+    """Train one recipe on one seed; the run (appended to `runs` first) fills as it trains.
+    With eval_every > 0, also evaluate_unassisted every eval_every frames."""
     from omegaconf import OmegaConf
 
     from footsteps.training.stop import StopRequest
@@ -136,6 +178,7 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
     max_steps = cfg.env.termination.max_steps
     recent: list[EpisodeCounts] = []
     assists: list[float] = []  # the balance assist's scale while each batch of `recent` was collected
+    evaluation = {"next": eval_every, "seconds": 0.0}
 
     def record(metrics: dict, batch) -> None:
         counts = EpisodeCounts.from_batch(batch)
@@ -147,7 +190,8 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
         merged = recent[0]
         for later in recent[1:]:
             merged = merged.merge(later)
-        row = {"frames": int(metrics["frames"]), "wall_s": time.perf_counter() - start,
+        row = {"frames": int(metrics["frames"]),
+               "wall_s": time.perf_counter() - start - evaluation["seconds"],
                "window_frames": merged.frames}
         for name, value in merged.summary(max_steps).items():
             row[name.replace("/", "_")] = None if math.isnan(value) else float(value)
@@ -156,6 +200,12 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
         row["batch_balance_assist"] = assists[-1]
         for name, key in LOSS_KEYS.items():
             row[name] = float(metrics[key]) if key in metrics else None
+        if eval_every > 0 and row["frames"] >= evaluation["next"]:
+            t0 = time.perf_counter()
+            row["eval"] = evaluate_unassisted(cfg, trainer.actor, eval_episodes, seed + 10_000)
+            evaluation["seconds"] += time.perf_counter() - t0
+            while evaluation["next"] <= row["frames"]:
+                evaluation["next"] += eval_every
         run["records"].append(row)
         on_update(run)
 
@@ -195,6 +245,11 @@ def plot(result: dict, path: Path) -> None:
                         color=line.get_color())
             ax.set_xlabel("frames [M]")
             ax.set_title(label, fontsize=10)
+        evals = [(r["frames"] / 1e6, r["eval"]) for r in rec if r.get("eval")]
+        for ax, key in ((axes[0], "episode_length"), (axes[2], "footsteps_reached")):
+            points = [(f, statistics.fmean(_num(e[key]) for e in ev.values())) for f, ev in evals]
+            if points:  # the unassisted deterministic evaluation (--eval-every)
+                ax.plot(*zip(*points), ls="none", marker="o", ms=4, mfc="none", color=line.get_color())
     for level in LENGTH_THRESHOLDS:
         axes[0].axhline(level, color="0.8", lw=0.8, zorder=0)
     # below the panels, so the legend covers no curve
@@ -203,8 +258,10 @@ def plot(result: dict, path: Path) -> None:
     fig.legend(handles, labels, loc="lower center", ncol=columns, fontsize=8, frameon=False)
     legend_rows = -(-len(result["runs"]) // columns)
     helped = any(r.get("balance_assist") for run in result["runs"] for r in run["records"])
+    evaluated = any(r.get("eval") for run in result["runs"] for r in run["records"])
     fig.suptitle(f"{result['arch']}, modes: {result['modes'] or 'recipe default'}"
-                 + (" (dashed: with the balance assist)" if helped else ""), fontsize=10)
+                 + (" (dashed: with the balance assist)" if helped else "")
+                 + (" (o: evaluated without it, deterministic)" if evaluated else ""), fontsize=10)
     fig.tight_layout(rect=(0, 0.06 * legend_rows + 0.02, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -288,7 +345,12 @@ def main(argv=None) -> dict:
     parser.add_argument("--out", type=Path, default=None, help="output folder (default runs/learning/<time>)")
     parser.add_argument("--table", type=Path, nargs="+", help="print the markdown table of these learning.json files and exit")
     parser.add_argument("--plot", type=Path, help="with --table: also plot them all into this PNG")
+    parser.add_argument("--eval-every", type=int, default=0, metavar="FRAMES",
+                        help="evaluate the policy without the balance assist every FRAMES frames (0: never)")
+    parser.add_argument("--eval-episodes", type=int, default=16, help="episodes per mode of each --eval-every")
     args = parser.parse_args(argv)
+    if args.eval_every < 0 or args.eval_episodes < 1:
+        parser.error("--eval-every must be >= 0 and --eval-episodes >= 1")
     if args.table:
         print(markdown_table(args.table))
         if args.plot:
@@ -304,6 +366,7 @@ def main(argv=None) -> dict:
     extra = mode_overrides(args.modes) + list(args.extra)
     result = {"recipes": recipes, "arch": args.arch, "modes": args.modes, "frames": args.frames,
               "seeds": args.seeds, "extra_overrides": list(args.extra), "machine": machine(),
+              "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
               "commit": commit(), "started": datetime.now(timezone.utc).isoformat(), "runs": []}
     json_path, png_path = out / "learning.json", out / "learning.png"
 
@@ -317,14 +380,16 @@ def main(argv=None) -> dict:
                   f"len {rec['episode_length']:6.1f} (batch {rec['batch_episode_length']:6.1f})  "
                   f"fall {_num(rec.get('fall_rate')):.2f}  steps {_num(rec.get('footsteps_reached')):.2f}  "
                   f"reward {rec['reward']:.3f}  std {_num(rec.get('action_std')):.3f}"
-                  + (f"  assist {rec['balance_assist']:.2f}" if rec.get("balance_assist") else ""), flush=True)
+                  + (f"  assist {rec['balance_assist']:.2f}" if rec.get("balance_assist") else "")
+                  + "".join(f"  eval {mode}: len {e['episode_length']:.1f} steps {e['footsteps_reached']:.2f}"
+                            for mode, e in rec.get("eval", {}).items()), flush=True)
 
     print(f"learning benchmark: {recipes} x seeds {args.seeds}, {args.frames} frames, arch={args.arch}, "
           f"modes={args.modes!r}, extra={args.extra}; load {result['machine']['loadavg_start']}; out {out}")
     for seed in args.seeds:
         for recipe in recipes:
             run_one(recipe, args.arch, args.frames, seed, extra, out / f"{recipe}-s{seed}",
-                    result["runs"], save)
+                    result["runs"], save, eval_every=args.eval_every, eval_episodes=args.eval_episodes)
             plot(result, png_path)
     result["machine"]["loadavg_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
     save()

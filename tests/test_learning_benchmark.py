@@ -76,3 +76,54 @@ def test_thresholds_skip_windows_the_balance_assist_helped():
     assert bench.frames_to(records, "episode_length", 400) == 400
     assert bench.frames_to(records, "episode_length", 100) == 300
     assert bench.frames_to(records[:2], "episode_length", 100) is None
+
+
+def test_eval_every_records_the_unassisted_deterministic_policy(tmp_path):
+    """--eval-every: evaluations at the frames asked for, per mode of the run, without the assist
+    that training had, and their time left out of wall_s."""
+    bench = load_benchmark()
+    argv = ["--recipe", "fast", "--frames", "768", "--seeds", "0", "--modes", "standing:0.5,forward:0.5",
+            "--eval-every", "512", "--eval-episodes", "2", "--out", str(tmp_path)]
+    assist = ["task.balance_assist.stiffness=1000", "task.balance_assist.damping=200",
+              "task.balance_assist.hold_frames=100000", "task.balance_assist.end_frames=200000"]
+    for override in TINY + assist:
+        argv += ["--set", override]
+    bench.main(argv)
+    data = json.loads((tmp_path / "learning.json").read_text())
+    assert data["eval_every"] == 512 and data["eval_episodes"] == 2
+    records = data["runs"][0]["records"]
+    assert [r["frames"] for r in records] == [256, 512, 768]
+    assert [("eval" in r) for r in records] == [False, True, False]
+    evaluation = records[1]["eval"]
+    assert set(evaluation) == {"standing", "forward"}
+    for mode in evaluation.values():
+        assert mode["episodes"] == 2 and 1 <= mode["episode_length"] <= 40
+        assert 0 <= mode["fall_rate"] <= 1 and mode["footsteps_reached"] >= 0
+    assert all(r["batch_balance_assist"] == 1.0 for r in records)  # training was assisted
+
+
+def test_evaluate_unassisted_turns_the_assist_off():
+    """The evaluation env of an assisted run has no assist: the initial policy (about zero
+    actions on the stand offset) stands all 120 steps in the run's assisted env and falls
+    within them in the evaluation (~76 steps without help)."""
+    import torch
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from footsteps.training.builders import make_env, make_models
+
+    bench = load_benchmark()
+    cfg, _ = bench.compose_config("fast", "simple", 1024, 0, bench.mode_overrides("standing") + TINY + [
+        "env.termination.max_steps=120", "task.balance_assist.stiffness=1000",
+        "task.balance_assist.damping=200", "task.balance_assist.hold_frames=100000",
+        "task.balance_assist.end_frames=200000"])
+    env = make_env(cfg, seed=0)
+    try:
+        actor, _critic, _norm = make_models(cfg, env)
+        with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+            assisted = env.rollout(119, actor.eval(), break_when_any_done=False)
+    finally:
+        env.close()
+    assert not assisted.get(("next", "done")).any()  # the run's env, assisted: all stand
+    result = bench.evaluate_unassisted(cfg, actor, episodes=4, seed=0)
+    assert set(result) == {"standing"}
+    assert result["standing"]["fall_rate"] == 1.0 and result["standing"]["episode_length"] < 120
