@@ -113,13 +113,9 @@ def evaluate_unassisted(cfg, actor, episodes: int, seed: int) -> dict[str, dict]
     {mode: {episode_length, fall_rate, footsteps_reached, episodes}}."""
     import copy
 
-    import numpy as np
-    import torch
-    from torchrl.envs.utils import ExplorationType, set_exploration_type
-
     from footsteps.evaluation.metrics import mode_metrics
     from footsteps.evaluation.modes import mode_config
-    from footsteps.evaluation.rollout import episodes_of, roll_out
+    from footsteps.evaluation.rollout import deterministic_episodes
     from footsteps.training.builders import make_env
 
     policy = copy.deepcopy(actor).eval()  # training goes on with the original
@@ -130,10 +126,7 @@ def evaluate_unassisted(cfg, actor, episodes: int, seed: int) -> dict[str, dict]
         env = make_env(eval_cfg, seed=seed)
         try:
             env.base_env.curriculum_frames = curriculum_frames
-            quota = np.array([len(range(i, episodes, num_envs)) for i in range(num_envs)])
-            limit = int(eval_cfg.env.termination.max_steps) * (int(quota.max()) + 1) + 10
-            with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
-                traces = episodes_of(roll_out(env, policy, quota, limit), mode, quota)
+            traces = deterministic_episodes(env, policy, episodes, mode, eval_cfg.env.termination.max_steps)
         finally:
             env.close()
         m = mode_metrics(traces)

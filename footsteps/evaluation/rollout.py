@@ -145,6 +145,19 @@ def roll_out(env, policy, quota: np.ndarray, limit: int, video=None) -> TensorDi
     return torch.stack(steps, dim=1)
 
 
+def deterministic_episodes(env, policy, episodes: int, mode: str, max_steps: int, video=None) -> list[EpisodeTrace]:
+    """`episodes` episodes of `policy`'s mean action on `env` (env i runs episodes i, i + N, ...;
+    `max_steps`: the env's truncation), as traces sorted by episode."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    num_envs = env.batch_size[0]
+    quota = np.array([len(range(i, episodes, num_envs)) for i in range(num_envs)])
+    limit = int(max_steps) * (int(quota.max()) + 1) + 10
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        rollout = roll_out(env, policy, quota, limit, video)
+    return episodes_of(rollout, mode, quota)
+
+
 def rollout_mode(
     run,
     mode: str,
@@ -160,8 +173,6 @@ def rollout_mode(
     about the env (control_timestep, max_steps, num_envs, plan_length, reward term weights).
     `video`: an EpisodeVideo, attached here, that records env 0's first episode.
     """
-    from torchrl.envs.utils import ExplorationType, set_exploration_type
-
     from footsteps.training.builders import make_env, make_models
 
     if episodes < 1:
@@ -185,11 +196,7 @@ def rollout_mode(
             env.set_seed(seed)  # the frame spec's probe reset drew starts: draw these again
         elif video is not None:
             video = None
-        quota = np.array([len(range(i, episodes, num_envs)) for i in range(num_envs)])
-        limit = int(cfg.env.termination.max_steps) * (int(quota.max()) + 1) + 10
-        with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
-            rollout = roll_out(env, actor, quota, limit, video)
-        traces = episodes_of(rollout, mode, quota)
+        traces = deterministic_episodes(env, actor, episodes, mode, cfg.env.termination.max_steps, video)
         names = env.actuator_names
         facts = {
             "control_timestep": float(cfg.env.control_timestep),
