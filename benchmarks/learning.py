@@ -125,7 +125,7 @@ def evaluate_unassisted(cfg, actor, episodes: int, seed: int) -> dict[str, dict]
         eval_cfg, curriculum_frames = mode_config(cfg, mode, num_envs)
         env = make_env(eval_cfg, seed=seed)
         try:
-            env.base_env.curriculum_frames = curriculum_frames
+            env.base_env.set_progress(frames=curriculum_frames)
             traces = deterministic_episodes(env, policy, episodes, mode, eval_cfg.env.termination.max_steps)
         finally:
             env.close()

@@ -50,32 +50,66 @@ class ArchConfig:
 
 
 @dataclass
-class PPOConfig:
+class AlgoConfig:
+    """What every learner has (footsteps/learners/): `name` picks the learner's folder."""
+
+    name: str = MISSING  # ppo | sac (footsteps/learners/<name>/)
+    total_frames: int = MISSING
+    frames_per_batch: int = MISSING  # frames collected between two calls of the learner's update
+    gamma: float = MISSING
+    # Mirror-symmetry loss weight (Yu et al. 2018; thesis section 8.2's proposed fix); 0: off.
+    mirror_coef: float = MISSING
+    normalize_observations: bool = MISSING
+    hidden_sizes: list[int] = MISSING  # the policy network (and PPO's critic)
+    activation: str = MISSING  # tanh | relu | elu
+
+
+@dataclass
+class PPOConfig(AlgoConfig):
     """conf/algo/ppo.yaml holds the values (thesis Table 7.1)."""
 
-    total_frames: int = MISSING
-    frames_per_batch: int = MISSING
     epochs: int = MISSING
     minibatch_size: int = MISSING
     clip_epsilon: float = MISSING
     target_kl: Optional[float] = MISSING  # stop the epochs once approx. KL > 1.5 * target (SB3)
     max_grad_norm: float = MISSING
     gae_lambda: float = MISSING
-    gamma: float = MISSING
     entropy_coef: float = MISSING
     critic_coef: float = MISSING
-    # Mirror-symmetry loss weight (Yu et al. 2018; thesis section 8.2's proposed fix); 0: off.
-    mirror_coef: float = MISSING
     lr: float = MISSING
     # fixed: lr throughout. kl_adaptive: rsl_rl's schedule, lr / 1.5 after a minibatch step whose
     # KL exceeded 2 * desired_kl, lr * 1.5 below desired_kl / 2, kept in [1e-5, 1e-2].
     lr_schedule: str = "fixed"
     desired_kl: float = 0.01
-    ortho_init: bool = True  # SB3's orthogonal init, policy head gain 0.01 (footsteps/ppo/models.py)
-    normalize_observations: bool = MISSING
+    ortho_init: bool = True  # SB3's orthogonal init, policy head gain 0.01 (footsteps/learners/ppo/models.py)
     normalize_rewards: bool = MISSING
-    hidden_sizes: list[int] = MISSING
-    activation: str = MISSING  # tanh | relu | elu
+
+
+@dataclass
+class SACConfig(AlgoConfig):
+    """conf/algo/sac.yaml holds the values; variant=crossq is Bhatt et al. 2024 (no target
+    critics, batch renormalization in the critic). footsteps/learners/sac/."""
+
+    variant: str = MISSING  # sac | crossq
+    utd_ratio: float = MISSING  # gradient steps per collected frame
+    batch_size: int = MISSING
+    buffer_size: int = MISSING  # transitions kept (a ring)
+    warmup_frames: int = MISSING  # frames collected before the first gradient step
+    tau: float = MISSING  # target critics: target <- (1 - tau) target + tau critic (sac only)
+    actor_lr: float = MISSING
+    critic_lr: float = MISSING
+    alpha_lr: float = MISSING
+    init_alpha: float = MISSING
+    fixed_alpha: bool = MISSING  # true: alpha stays init_alpha
+    target_entropy: Any = MISSING  # "auto" (-action_dim) or a number
+    policy_delay: int = MISSING  # actor and alpha step once per this many critic steps
+    critic_type: str = MISSING  # mlp | layernorm | simba | batchrenorm (crossq)
+    critic_hidden_sizes: list[int] = MISSING
+    num_critics: int = MISSING
+    max_grad_norm: Optional[float] = MISSING  # None: no clipping
+    reward_scale: float = MISSING  # rewards are multiplied by this in the critic's target
+    compile: bool = MISSING  # torch.compile the gradient step
+    fused_adam: bool = MISSING
 
 
 @dataclass
@@ -111,7 +145,7 @@ class Config:
     env: EnvConfig = field(default_factory=EnvConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
-    algo: PPOConfig = field(default_factory=PPOConfig)
+    algo: Any = MISSING  # PPOConfig | SACConfig, by conf/algo/<name>.yaml's schema
     collector: CollectorConfig = field(default_factory=CollectorConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     experiment: str = "default"
@@ -134,6 +168,9 @@ def upgrade_saved_config(config: dict) -> dict:
     height, which is today's default; a value is reward.terms.height.params.goal.
     """
     config = copy.deepcopy(config)
+    algo = config.get("algo")
+    if isinstance(algo, dict):
+        algo.setdefault("name", "ppo")  # before algo=sac, every run was PPO
     reward = config.get("reward") or {}
     if "height_goal" in reward:
         goal = reward.pop("height_goal")
@@ -143,5 +180,12 @@ def upgrade_saved_config(config: dict) -> dict:
     return config
 
 
+ALGO_SCHEMAS = {"ppo": PPOConfig, "sac": SACConfig}
+
+
 def register_configs() -> None:
-    ConfigStore.instance().store(name="config_schema", node=Config)
+    store = ConfigStore.instance()
+    store.store(name="config_schema", node=Config)
+    # conf/algo/<name>.yaml lists <name>_schema first, so each option is typed by its own class.
+    for name, node in ALGO_SCHEMAS.items():
+        store.store(group="algo", name=f"{name}_schema", node=node)

@@ -118,7 +118,7 @@ def config_problems(cfg: Any) -> list[str]:
         problems.append(f"arch.action_offset={_select(cfg, 'arch.action_offset')!r} is not one of "
                         f"{list(ACTION_OFFSETS)}")
 
-    from footsteps.ppo.models import ACTIVATIONS
+    from footsteps.learners.ppo.models import ACTIVATIONS
 
     activation = _select(cfg, "algo.activation")
     if activation not in ACTIVATIONS:

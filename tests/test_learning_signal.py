@@ -20,7 +20,7 @@ from tensordict import TensorDict
 
 from footsteps.envs.config import EnvConfig, RandomizationConfig, TaskConfig
 from footsteps.envs.footstep_env import FootstepEnv
-from footsteps.ppo.normalization import ReturnNormalizer, RunningMeanStd
+from footsteps.learners.normalization import ReturnNormalizer, RunningMeanStd
 from footsteps.rewards import terms as T
 from footsteps.task.planner import PlannerConfig
 from footsteps.task.targets import TargetConfig, advance_targets, current_targets
@@ -279,7 +279,7 @@ def test_policy_starts_at_the_action_offset_with_orthogonal_init():
     a stand offset is held; PyTorch's default init gives a state-dependent posture instead."""
     from torchrl.data import Bounded
 
-    from footsteps.ppo.models import make_models
+    from footsteps.learners.ppo.models import make_models
 
     spec = Bounded(-1.0, 1.0, shape=(56,))
     obs = TensorDict({"observation": 3 * torch.randn(512, 300)}, batch_size=[512])

@@ -9,7 +9,7 @@ import torch
 
 from footsteps.envs.config import EnvConfig, TaskConfig
 from footsteps.envs.footstep_env import FootstepEnv
-from footsteps.ppo.mirror import WORLD_MIRROR, MirrorLoss, MirrorMaps
+from footsteps.learners.mirror import WORLD_MIRROR, MirrorLoss, MirrorMaps
 from footsteps.sim.model import WALKER_OBSERVABLES
 from footsteps.task.phase import PhaseConfig
 from footsteps.task.planner import PlannerConfig

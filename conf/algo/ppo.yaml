@@ -1,4 +1,9 @@
-# PPO (thesis Table 7.1).
+# PPO (thesis Table 7.1): footsteps/learners/ppo/.
+defaults:
+  - ppo_schema
+  - _self_
+
+name: ppo
 total_frames: 100000000
 frames_per_batch: 57600
 epochs: 4
@@ -10,7 +15,7 @@ gae_lambda: 0.95
 gamma: 0.99
 entropy_coef: 0.0
 critic_coef: 0.5
-mirror_coef: 0.0       # mirror-symmetry loss weight (Yu et al. 2018, footsteps/ppo/mirror.py); 0: off
+mirror_coef: 0.0       # mirror-symmetry loss weight (Yu et al. 2018, footsteps/learners/mirror.py); 0: off
 lr: 1.0e-4
 # Also algo.lr_schedule (fixed | kl_adaptive), algo.desired_kl (0.01) and algo.ortho_init (true):
 # their defaults live in footsteps/config.py, so runs saved before they existed resume unchanged.

@@ -247,6 +247,16 @@ class FootstepEnv(EnvBase):
         causes = {"height": fallen, "self_collision": collided, "diverged": diverged}
         return self._output(obs, task, terms, terminated, truncated, causes)
 
+    def set_progress(self, frames: int | None = None, assist_level: float | None = None) -> None:
+        """The one way in for training progress: the frames collected so far (the stairs
+        curriculum, self-collision onset and every frame-scheduled setting read it) and the
+        balance assist's success-schedule level. The trainer calls it at batch boundaries, the
+        evaluation and the videos once (past every curriculum, no assist)."""
+        if frames is not None:
+            self.curriculum_frames = int(frames)
+        if assist_level is not None:
+            self.balance_assist_level = float(assist_level)
+
     @property
     def self_collision_terminates(self) -> bool:
         term = self.cfg.termination

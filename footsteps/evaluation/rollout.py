@@ -182,7 +182,7 @@ def rollout_mode(
     cfg, curriculum_frames = mode_config(run.config, mode, num_envs, max_steps)
     env = make_env(cfg, seed=seed)
     try:
-        env.base_env.curriculum_frames = curriculum_frames
+        env.base_env.set_progress(frames=curriculum_frames)
         actor, _critic, _norm = make_models(cfg, env)
         try:
             actor.load_state_dict(run.state["policy"])

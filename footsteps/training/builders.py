@@ -8,8 +8,8 @@ from torchrl.objectives.value import GAE
 
 from footsteps.config import Config, DecoderConfig
 from footsteps.envs import factory
-from footsteps.ppo import models
-from footsteps.ppo.normalization import ReturnNormalizer
+from footsteps.learners.ppo import models
+from footsteps.learners.normalization import ReturnNormalizer
 
 
 def decoder_file(d: DecoderConfig) -> str | None:
@@ -78,11 +78,11 @@ def make_loss(cfg: Config, actor, critic):
 
 
 def make_mirror_loss(cfg: Config, env: TransformedEnv, actor):
-    """The symmetry loss of algo.mirror_coef > 0 (footsteps.ppo.mirror), else None."""
+    """The symmetry loss of algo.mirror_coef > 0 (footsteps.learners.mirror), else None."""
     if cfg.algo.mirror_coef <= 0:
         return None
     from footsteps.decoders import LowLevelDecoder
-    from footsteps.ppo.mirror import MirrorLoss, MirrorMaps
+    from footsteps.learners.mirror import MirrorLoss, MirrorMaps
     from footsteps.sim.model import build_humanoid_model
 
     transforms = getattr(env.transform, "transforms", [env.transform])

@@ -74,7 +74,7 @@ class EnvFactory:
         if self.num_threads:
             env_cfg = dataclasses.replace(env_cfg, num_threads=self.num_threads)
         env = make_env(self.cfg, seed=self.seed, env_cfg=env_cfg)
-        env.base_env.curriculum_frames = self.start_frames
+        env.base_env.set_progress(frames=self.start_frames)
         env.base_env.frame_scale = self.frame_scale
         return env
 

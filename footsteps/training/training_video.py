@@ -47,7 +47,7 @@ def record_policy_video(cfg, actor, path: Path, mode: str) -> tuple[Path | None,
     video_cfg.device = "cpu"
     env = make_env(video_cfg, seed=cfg.seed)
     try:
-        env.base_env.curriculum_frames = curriculum_frames
+        env.base_env.set_progress(frames=curriculum_frames)
         video = EpisodeVideo(VideoConfig(), video_cfg.env.control_timestep)
         if not video.attach(env):
             return None, video.message

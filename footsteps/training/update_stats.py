@@ -32,5 +32,5 @@ def value_stats(data: TensorDictBase) -> dict[str, float]:
 
 def gaussian_entropy(log_std: torch.Tensor) -> float:
     """Entropy (nats) of the policy's diagonal Gaussian, whose std does not depend on the state
-    (footsteps.ppo.models.GaussianHead): the sum over action dims of 0.5 log(2 pi e) + log std."""
+    (footsteps.learners.ppo.models.GaussianHead): the sum over action dims of 0.5 log(2 pi e) + log std."""
     return float((_UNIT_NORMAL_ENTROPY + log_std.detach()).sum())

@@ -15,7 +15,7 @@ from torch import nn
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor, ValueOperator
 
-from footsteps.ppo.normalization import ObservationNorm
+from footsteps.learners.normalization import ObservationNorm
 
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
 
