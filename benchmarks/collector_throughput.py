@@ -59,13 +59,14 @@ def make_config(num_envs: int, workers: int, steps: int, collector: str, threads
 
 class Contender:
     def __init__(self, name: str, cfg):
-        from footsteps.training.builders import make_env, make_models
+        from footsteps.learners import make_policy
+        from footsteps.training.builders import make_env
         from footsteps.training.collectors import make_collector
 
         self.name, self.cfg = name, cfg
         start = time.perf_counter()
         self.env = make_env(cfg, seed=0)
-        self.actor, _, _ = make_models(cfg, self.env)
+        self.actor = make_policy(cfg, self.env)
         self.collector = make_collector(cfg, self.env, self.actor, total_frames=-1)
         self.batches = iter(self.collector)
         next(self.batches)  # workers started, envs built, first batch (warm-up)

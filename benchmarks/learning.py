@@ -195,7 +195,7 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
             row[name] = float(metrics[key]) if key in metrics else None
         if eval_every > 0 and row["frames"] >= evaluation["next"]:
             t0 = time.perf_counter()
-            row["eval"] = evaluate_unassisted(cfg, trainer.actor, eval_episodes, seed + 10_000)
+            row["eval"] = evaluate_unassisted(cfg, trainer.policy, eval_episodes, seed + 10_000)
             evaluation["seconds"] += time.perf_counter() - t0
             while evaluation["next"] <= row["frames"]:
                 evaluation["next"] += eval_every

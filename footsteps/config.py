@@ -183,6 +183,19 @@ def upgrade_saved_config(config: dict) -> dict:
 ALGO_SCHEMAS = {"ppo": PPOConfig, "sac": SACConfig}
 
 
+def structured_config(saved: dict | None = None):
+    """The typed config node of a saved config dict: Config's schema with `algo` typed by the
+    schema of its name (PPOConfig when there is none: runs before algo=sac), merged with it."""
+    from omegaconf import OmegaConf
+
+    base = OmegaConf.structured(Config)
+    algo = (saved or {}).get("algo")
+    name = algo.get("name", "ppo") if isinstance(algo, dict) else "ppo"
+    if name in ALGO_SCHEMAS:
+        base.algo = OmegaConf.structured(ALGO_SCHEMAS[name])
+    return OmegaConf.merge(base, saved or {})
+
+
 def register_configs() -> None:
     store = ConfigStore.instance()
     store.store(name="config_schema", node=Config)

@@ -137,9 +137,9 @@ def test_training_loop_with_workers(collector, tmp_path, monkeypatch):
         monkeypatch.setenv("PYTHONPATH", str(ROOT))  # the actors import footsteps
     cfg = make_config([f"collector={collector}", f"collector.num_workers={WORKERS}"])
     trainer = Trainer(cfg, tmp_path)
-    initial_policy = copy.deepcopy(trainer.actor)
+    initial_policy = copy.deepcopy(trainer.policy)
     seen = []
-    real_update = trainer.update
+    real_update = trainer.learner.update
 
     def checked_update(data, stop):
         steps = FRAMES_PER_BATCH // (WORKERS * NUM_ENVS)
@@ -147,14 +147,14 @@ def test_training_loop_with_workers(collector, tmp_path, monkeypatch):
         assert data.numel() == FRAMES_PER_BATCH
         obs = data.select("observation").clone()
         with torch.no_grad():
-            current = trainer.actor.module[0](obs.clone())["loc"]
+            current = trainer.policy.module[0](obs.clone())["loc"]
             initial = initial_policy.module[0](obs.clone())["loc"]
         # Collected by the trainer's policy as it is now (weights and normalization buffers).
         torch.testing.assert_close(data["loc"], current, rtol=1e-5, atol=1e-5)
         seen.append(not torch.allclose(data["loc"], initial, rtol=1e-4, atol=1e-4))
         return real_update(data, stop)
 
-    trainer.update = checked_update
+    trainer.learner.update = checked_update
     try:
         with StopRequest() as stop:
             metrics = trainer.train(stop)

@@ -114,7 +114,8 @@ def test_hydra_launcher_options_compose():
 @pytest.mark.parametrize("arch", ["simple", *DECODER_ARCHS])
 def test_arch_env_action_spec(arch, decoder_checkpoints):
     """Paper-sized models on a 2-env batch: the action box, and a short rollout through it."""
-    from footsteps.training.builders import make_env, make_models
+    from footsteps.learners.ppo.builders import make_models
+    from footsteps.training.builders import make_env
 
     overrides = [f"arch={arch}", "experiment=paper", "env.num_envs=2", "env.num_threads=1"]
     if arch != "simple":
@@ -405,9 +406,14 @@ def test_env_side_dataclass_defaults_equal_the_group_files():
 
 @pytest.mark.parametrize("group", ["algo", "arch", "collector", "logger"])
 def test_group_values_have_no_second_copy_in_the_schema(group):
-    """What a group file sets is MISSING in the schema: the yaml is its only copy."""
-    schema = OmegaConf.structured(Config)
+    """What a group file sets is MISSING in the schema: the yaml is its only copy. Each algo
+    option is typed by its own schema (ALGO_SCHEMAS: conf/algo/<name>.yaml lists <name>_schema)."""
+    from footsteps.config import structured_config
+
     for option in options(group):
+        schema = structured_config({"algo": {"name": option}} if group == "algo" else None)
+        if group == "algo":
+            schema.algo.name = "???"
         for path in _option_values(group, option):
             parent = schema
             for key in path[:-1]:

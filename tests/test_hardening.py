@@ -151,7 +151,8 @@ def test_other_payloads_refused(tmp_path, payload):
 def test_checkpoint_keeps_only_plain_values(trained):
     # Everything a checkpoint holds loads with weights_only=True: no pickled classes at all.
     state = torch.load(checkpoint_path(trained), weights_only=True)
-    assert {"policy", "critic", "optimizer", "return_norm", "rng", "env_rng", "config"} <= set(state)
+    assert {"policy", "learner", "rng", "env_rng", "config"} <= set(state)
+    assert {"critic", "optimizer", "return_norm"} <= set(state["learner"])
 
 
 def test_torchscript_archives_refused_before_jit_load(tmp_path, monkeypatch):
@@ -392,15 +393,16 @@ def test_stop_at_any_minibatch_saves_one_point(tmp_path):
         # every counter describes the same point: frames, updates, Adam steps, normalizers
         updates = 1 if check < minibatch_checks else 2  # the last check comes after a whole update
         assert saved["updates"] == updates and saved["frames"] == updates * FPB, check
-        adam_steps = {float(s["step"]) for s in saved["optimizer"]["state"].values()}
+        adam_steps = {float(s["step"]) for s in saved["learner"]["optimizer"]["state"].values()}
         assert adam_steps == {updates * minibatch_checks}, (check, adam_steps)
-        assert float(saved["return_norm"]["stats.count"]) == pytest.approx(updates * FPB)
+        assert float(saved["learner"]["return_norm"]["stats.count"]) == pytest.approx(updates * FPB)
         obs_counts = [float(v) for k, v in saved["policy"].items() if k.endswith("stats.count")]
         assert obs_counts and obs_counts == pytest.approx([updates * FPB] * len(obs_counts)), (check, obs_counts)
         if updates == 1:
             for key in ("policy", "critic", "return_norm"):
-                for name, value in first[key].items():
-                    assert torch.equal(saved[key][name], value), (check, key, name)
+                part = (lambda state: state[key] if key == "policy" else state["learner"][key])
+                for name, value in part(first).items():
+                    assert torch.equal(part(saved)[name], value), (check, key, name)
 
 
 # -- configs ----------------------------------------------------------------------------------

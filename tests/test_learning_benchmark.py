@@ -109,7 +109,8 @@ def test_evaluate_unassisted_turns_the_assist_off():
     import torch
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-    from footsteps.training.builders import make_env, make_models
+    from footsteps.learners.ppo.builders import make_models
+    from footsteps.training.builders import make_env
 
     bench = load_benchmark()
     cfg, _ = bench.compose_config("fast", "simple", 1024, 0, bench.mode_overrides("standing") + TINY + [

@@ -227,7 +227,7 @@ def _trainer_and_batch(tmp_path, *extra):
     obs_size = trainer.env.observation_spec["observation"].shape[-1]
     data = TensorDict({"observation": torch.randn(n_env, steps, obs_size)}, batch_size=[n_env, steps])
     with torch.no_grad():
-        trainer.actor(data)
+        trainer.policy(data)
     reward = torch.where(torch.arange(steps) % 2 == 0, 1.0, -1.0).expand(n_env, steps).unsqueeze(-1)
     ones = torch.ones(n_env, steps, 1, dtype=torch.bool)
     data.set("next", TensorDict({
@@ -240,11 +240,11 @@ def test_one_ppo_update_raises_positive_and_lowers_negative_advantage_actions(tm
     """The trainer's own update (loss composition, signs, optimizer) on a fixed batch."""
     trainer, data, reward = _trainer_and_batch(tmp_path)
     try:
-        key = trainer.loss.tensor_keys.sample_log_prob
+        key = trainer.learner.loss.tensor_keys.sample_log_prob
         assert key in data.keys()
-        before = trainer.actor.get_dist(data).log_prob(data["action"]).detach()
-        trainer.update(data.clone(), stop=False)
-        after = trainer.actor.get_dist(data).log_prob(data["action"]).detach()
+        before = trainer.policy.get_dist(data).log_prob(data["action"]).detach()
+        trainer.learner.update(data.clone(), stop=False)
+        after = trainer.policy.get_dist(data).log_prob(data["action"]).detach()
     finally:
         trainer.close()
     change = (after - before).reshape(-1)
@@ -262,7 +262,7 @@ def test_kl_adaptive_lr_follows_the_kl_of_each_step(tmp_path, desired_kl, moves)
     trainer, data, _ = _trainer_and_batch(
         tmp_path, "algo.lr_schedule=kl_adaptive", f"algo.desired_kl={desired_kl}", "algo.epochs=3")
     try:
-        metrics = trainer.update(data.clone(), stop=False)
+        metrics = trainer.learner.update(data.clone(), stop=False)
         steps = int(metrics["loss/minibatch_steps"])
         expected = 1e-3 / 1.5**steps if moves == "down" else min(1e-2, 1e-3 * 1.5**steps)
         assert steps == 3
@@ -271,7 +271,7 @@ def test_kl_adaptive_lr_follows_the_kl_of_each_step(tmp_path, desired_kl, moves)
     finally:
         trainer.close()
     # resume loads the optimizer's state dict, param-group lr included
-    assert state["optimizer"]["param_groups"][0]["lr"] == pytest.approx(expected, rel=1e-9)
+    assert state["learner"]["optimizer"]["param_groups"][0]["lr"] == pytest.approx(expected, rel=1e-9)
 
 
 def test_policy_starts_at_the_action_offset_with_orthogonal_init():

@@ -144,15 +144,15 @@ def test_trainer_starts_from_the_saved_state(interrupted):
     try:
         assert trainer.frames == saved["frames"]
         assert trainer.updates == saved["updates"]
-        assert_same_tensors(trainer.actor.state_dict(), saved["policy"], "policy")
-        assert_same_tensors(trainer.critic.state_dict(), saved["critic"], "critic")
-        assert_same_tensors(trainer.return_norm.state_dict(), saved["return_norm"], "return_norm")
+        assert_same_tensors(trainer.policy.state_dict(), saved["policy"], "policy")
+        assert_same_tensors(trainer.learner.critic.state_dict(), saved["learner"]["critic"], "critic")
+        assert_same_tensors(trainer.learner.return_norm.state_dict(), saved["learner"]["return_norm"], "return_norm")
         # The observation statistics travel inside the networks' state.
         stats = [k for k in saved["policy"] if k.endswith("stats.count")]
         assert stats and float(saved["policy"][stats[0]]) >= FRAMES_PER_BATCH
-        optimizer = trainer.optimizer.state_dict()
-        assert optimizer["param_groups"] == saved["optimizer"]["param_groups"]
-        for index, entry in saved["optimizer"]["state"].items():
+        optimizer = trainer.learner.optimizer.state_dict()
+        assert optimizer["param_groups"] == saved["learner"]["optimizer"]["param_groups"]
+        for index, entry in saved["learner"]["optimizer"]["state"].items():
             assert_same_tensors(optimizer["state"][index], entry, f"optimizer state {index}")
         assert trainer.base_env.rng_state() == saved["env_rng"]
         assert torch.equal(torch.get_rng_state(), saved["rng"]["torch"])

@@ -91,7 +91,8 @@ def test_table_8_1_and_fig_8_3_from_a_plain_rollout_equal_the_pipelines(trained_
     from footsteps.evaluation.modes import mode_config
     from footsteps.evaluation.rollout import rollout_mode
     from footsteps.evaluation.runs import load_run
-    from footsteps.training.builders import make_env, make_models
+    from footsteps.learners.ppo.builders import make_models
+    from footsteps.training.builders import make_env
 
     run = load_run(trained_run)
     episodes, max_steps = 2, 30

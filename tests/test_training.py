@@ -60,7 +60,7 @@ class InitialWeights:
 
         def spy(trainer, *args, **kwargs):
             original(trainer, *args, **kwargs)
-            self.states.append(copy.deepcopy(trainer.actor.state_dict()))
+            self.states.append(copy.deepcopy(trainer.policy.state_dict()))
 
         monkeypatch.setattr(Trainer, "__init__", spy)
 
@@ -119,8 +119,10 @@ def test_final_checkpoint(runs, arch):
     assert state["arch"] == arch
     assert state["config"]["arch"]["name"] == arch
     assert state["config"]["algo"]["total_frames"] == TOTAL
-    for key in ("policy", "critic", "optimizer", "return_norm", "rng", "env_rng"):
+    for key in ("policy", "learner", "rng", "env_rng"):
         assert key in state, key
+    assert state["algo"] == "ppo"
+    assert {"critic", "optimizer", "return_norm"} <= set(state["learner"])
     assert len(state["env_rng"]) == NUM_ENVS
     assert not list((runs[arch]["dir"] / "checkpoints").glob(".*tmp*")), "temp file left behind"
 
@@ -167,7 +169,7 @@ def test_policy_weights_changed(runs, arch):
 def test_observation_norm_statistics_in_checkpoint(runs, arch):
     state = checkpoint(runs[arch])
     for part in ("policy", "critic"):  # one ObservationNorm, inside both networks
-        weights = state[part]
+        weights = state[part] if part == "policy" else state["learner"][part]
         (prefix,) = {k[: -len("stats.count")] for k in weights if k.endswith("stats.count")}
         count, mean, var = (weights[prefix + f"stats.{s}"] for s in ("count", "mean", "var"))
         assert math.isclose(float(count), TOTAL, rel_tol=1e-6), f"{part}: count {float(count)}"
@@ -176,7 +178,7 @@ def test_observation_norm_statistics_in_checkpoint(runs, arch):
         assert (var >= 0).all() and (var - 1).abs().max() > 0.01, f"{part}: var still at its initial ones"
         if part == "policy":
             assert torch.equal(runs[arch]["initial"][prefix + "stats.mean"], torch.zeros_like(mean))
-    assert float(state["return_norm"]["stats.count"]) > 1.0
+    assert float(state["learner"]["return_norm"]["stats.count"]) > 1.0
 
 
 def test_wandb_offline_run(runs):
@@ -224,7 +226,7 @@ def test_diverged_policy_fails_clearly(tmp_path):
     trainer = Trainer(cfg, tmp_path / "run")
     try:
         with torch.no_grad():
-            list(trainer.actor.parameters())[-1].fill_(float("nan"))
+            list(trainer.policy.parameters())[-1].fill_(float("nan"))
         with StopRequest() as stop, pytest.raises(ValueError, match="NaN or inf .* policy has diverged"):
             trainer.train(stop)
     finally:

@@ -173,7 +173,8 @@ def rollout_mode(
     about the env (control_timestep, max_steps, num_envs, plan_length, reward term weights).
     `video`: an EpisodeVideo, attached here, that records env 0's first episode.
     """
-    from footsteps.training.builders import make_env, make_models
+    from footsteps.learners import make_policy
+    from footsteps.training.builders import make_env
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1 (got {episodes})")
@@ -183,7 +184,7 @@ def rollout_mode(
     env = make_env(cfg, seed=seed)
     try:
         env.base_env.set_progress(frames=curriculum_frames)
-        actor, _critic, _norm = make_models(cfg, env)
+        actor = make_policy(cfg, env)
         try:
             actor.load_state_dict(run.state["policy"])
         except RuntimeError as err:

@@ -65,10 +65,10 @@ def config_from_dict(config: dict, source: str | Path):
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
-    from footsteps.config import Config, upgrade_saved_config
+    from footsteps.config import structured_config, upgrade_saved_config
 
     def build(d: dict):
-        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(Config), d))
+        return OmegaConf.to_object(structured_config(d))
 
     try:
         return build(upgrade_saved_config(config))

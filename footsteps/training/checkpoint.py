@@ -136,3 +136,17 @@ def set_rng_state(state: dict[str, Any]) -> None:
                          np_state["has_gauss"], np_state["cached_gaussian"]))
     version, internal, gauss = state["python"]
     random.setstate((version, tuple(internal), gauss))
+
+
+# The learner's own entries of a checkpoint saved before footsteps/learners/ (always PPO's).
+_PPO_TOP_LEVEL = ("critic", "optimizer", "return_norm")
+
+
+def upgrade_checkpoint(state: dict[str, Any]) -> dict[str, Any]:
+    """A checkpoint of an older footsteps in today's layout: the learner's entries under
+    "learner" and the algorithm's name under "algo" (runs before algo=sac were all PPO)."""
+    if "learner" not in state and all(key in state for key in _PPO_TOP_LEVEL):
+        state = dict(state)
+        state["learner"] = {key: state.pop(key) for key in _PPO_TOP_LEVEL}
+        state.setdefault("algo", "ppo")
+    return state

@@ -64,10 +64,10 @@ def with_current_defaults(saved: dict) -> dict:
     used what is now the default of an option it did not have)."""
     from omegaconf import OmegaConf
 
-    from footsteps.config import Config
+    from footsteps.config import structured_config
 
     try:
-        merged = OmegaConf.merge(OmegaConf.structured(Config), saved)
+        merged = structured_config(saved)
         return OmegaConf.to_container(merged, resolve=True, throw_on_missing=False)
     except Exception:  # noqa: BLE001 - a type that changed since: compare as saved
         return saved

@@ -8,6 +8,7 @@ and their log-probabilities are those of the unclipped samples.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
 from tensordict.nn import TensorDictModule
@@ -57,6 +58,19 @@ def orthogonal_init(mlp: MLP, head_gain: float) -> MLP:
     return mlp
 
 
+@dataclass
+class PPOModels:
+    """The parts of the PPO models by name, so no caller indexes into module internals."""
+
+    actor: ProbabilisticActor  # observation -> loc, scale, action, log-prob
+    critic: ValueOperator  # observation -> state_value
+    obs_norm: ObservationNorm  # shared by both (inside their networks)
+    head: GaussianHead  # head.net: observation -> mean action; head.log_std
+
+    def __iter__(self):  # actor, critic, obs_norm = make_models(...)
+        return iter((self.actor, self.critic, self.obs_norm))
+
+
 def make_models(
     observation_size: int,
     action_spec,
@@ -65,7 +79,7 @@ def make_models(
     init_std: float,
     normalize_observations: bool = True,
     ortho_init: bool = True,
-) -> tuple[ProbabilisticActor, ValueOperator, ObservationNorm]:
+) -> PPOModels:
     """The policy (observation -> action distribution) and the critic (observation -> value)."""
     obs_norm = ObservationNorm(observation_size, enabled=normalize_observations)
     action_dim = action_spec.shape[-1]
@@ -75,9 +89,10 @@ def make_models(
         orthogonal_init(actor_mlp, head_gain=0.01)
         orthogonal_init(critic_mlp, head_gain=1.0)
     actor_net = nn.Sequential(obs_norm, actor_mlp)
+    head = GaussianHead(actor_net, action_dim, init_std)
     actor = ProbabilisticActor(
         TensorDictModule(
-            GaussianHead(actor_net, action_dim, init_std),
+            head,
             in_keys=["observation"],
             out_keys=["loc", "scale"],
         ),
@@ -91,4 +106,4 @@ def make_models(
         nn.Sequential(obs_norm, critic_mlp),
         in_keys=["observation"],
     )
-    return actor, critic, obs_norm
+    return PPOModels(actor, critic, obs_norm, head)

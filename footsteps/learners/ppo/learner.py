@@ -1,0 +1,155 @@
+"""PPO behind the Learner interface: return scaling, GAE, clipped-PPO epochs over minibatches."""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+from tensordict import TensorDictBase
+
+from footsteps.learners.base import Learner
+from footsteps.learners.ppo.builders import make_loss, make_mirror_loss, make_models
+from footsteps.learners.ppo.update_stats import gaussian_entropy, value_stats
+
+
+class PPOLearner(Learner):
+    """Thesis Table 7.1's PPO (SB3 style): rewards scaled by the running std of the discounted
+    return, GAE, `epochs` passes of shuffled minibatches with gradient-norm clipping, an
+    optional KL early stop and KL-adaptive step size, and the observation statistics updated
+    from the batch after the update (so a batch is collected and trained on with the same
+    statistics)."""
+
+    def __init__(self, cfg, env):
+        self.cfg = cfg
+        self.models = make_models(cfg, env)
+        self.policy = self.models.actor
+        self.critic = self.models.critic
+        self.obs_norm = self.models.obs_norm
+        self.loss, self.advantage, self.return_norm = make_loss(cfg, self.policy, self.critic)
+        self.mirror_loss = make_mirror_loss(cfg, env, self.models.head.net)
+        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.algo.lr)
+
+    # -- the update -----------------------------------------------------------------------
+
+    def update(self, batch: TensorDictBase, stop) -> dict | None:
+        """Returns the loss metrics with the critic's fit to the batch and the policy's entropy,
+        or None when `stop` cut it short (nothing changed then)."""
+        before = self._training_state()  # restored if a stop request cuts the update short
+        self._advantages(batch)
+        critic_fit = value_stats(batch)  # the rollout's values, before this update changes the critic
+        flat = batch.reshape(-1)
+        result = self._epochs(flat, stop)
+        if result is None:
+            self._restore_training_state(before)
+            return None
+        self.obs_norm.update(flat.get("observation"))
+        log_std = self.models.head.log_std
+        result["loss/action_std"] = float(log_std.detach().exp().mean())
+        return {**result, **critic_fit, "train/policy_entropy": gaussian_entropy(log_std)}
+
+    @torch.no_grad()
+    def _advantages(self, batch: TensorDictBase) -> None:
+        """Scale the rewards (the raw ones kept as reward_raw), then GAE's advantages and targets."""
+        batch.set(("next", "reward_raw"), batch.get(("next", "reward")))
+        batch.set(
+            ("next", "reward"),
+            self.return_norm(batch.get(("next", "reward")), batch.get(("next", "done"))),
+        )
+        self.advantage(batch)
+
+    def _epochs(self, flat: TensorDictBase, stop) -> dict | None:
+        algo = self.cfg.algo
+        stats, kl_stopped, steps = {}, False, 0
+        kl_sum, kl_tests = 0.0, 0
+        for _ in range(algo.epochs):
+            for idx in torch.randperm(flat.numel()).split(algo.minibatch_size):
+                if stop:
+                    return None
+                minibatch = flat[idx]
+                if algo.target_kl is not None:
+                    # As SB3: skip the step on a minibatch the policy has already moved too far on.
+                    kl = self.approx_kl(minibatch)
+                    kl_sum, kl_tests = kl_sum + kl, kl_tests + 1
+                    if kl > 1.5 * algo.target_kl:
+                        kl_stopped = True
+                        break
+                self._step(minibatch, stats)
+                steps += 1
+            if kl_stopped:
+                break
+        result = {f"loss/{k}": v / max(steps, 1) for k, v in stats.items()}
+        if kl_tests:
+            # k3 estimate before each step (TorchRL's loss/kl_approx is k1, over the steps taken).
+            result["loss/kl_k3"] = kl_sum / kl_tests
+        result["loss/minibatch_steps"] = steps
+        result["loss/kl_early_stop"] = float(kl_stopped)
+        result["loss/lr"] = self.optimizer.param_groups[0]["lr"]
+        return result
+
+    def _step(self, minibatch: TensorDictBase, stats: dict) -> None:
+        """One Adam step on the clipped objective, the value loss, and the optional entropy and
+        mirror terms; adds its metrics to `stats`."""
+        algo = self.cfg.algo
+        out = self.loss(minibatch)
+        loss = out["loss_objective"] + out["loss_critic"]
+        if "loss_entropy" in out.keys():
+            loss = loss + out["loss_entropy"]
+        if self.mirror_loss is not None:
+            mirror = self.mirror_loss(minibatch)
+            loss = loss + algo.mirror_coef * mirror
+            stats["mirror"] = stats.get("mirror", 0.0) + float(mirror.detach())
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), algo.max_grad_norm)
+        self.optimizer.step()
+        if algo.lr_schedule == "kl_adaptive":
+            self._adapt_lr(self.approx_kl(minibatch))
+        for key in ("loss_objective", "loss_critic", "kl_approx", "clip_fraction", "entropy"):
+            if key in out.keys():
+                stats[key] = stats.get(key, 0.0) + float(out[key].detach().mean())
+        stats["grad_norm"] = stats.get("grad_norm", 0.0) + float(grad_norm)
+
+    def _adapt_lr(self, kl: float) -> None:
+        """rsl_rl's KL-adaptive step size, from the KL of this minibatch's step. The lr lives in
+        the optimizer's param groups, so checkpoints keep it and a resumed run goes on with it."""
+        desired = self.cfg.algo.desired_kl
+        for group in self.optimizer.param_groups:
+            if kl > 2.0 * desired:
+                group["lr"] = max(1e-5, group["lr"] / 1.5)
+            elif kl < 0.5 * desired:
+                group["lr"] = min(1e-2, group["lr"] * 1.5)
+
+    @torch.no_grad()
+    def approx_kl(self, batch: TensorDictBase) -> float:
+        """KL(old || new) estimated as mean((r - 1) - log r), r = pi_new / pi_old (never < 0)."""
+        log_prob = self.policy.get_dist(batch).log_prob(batch.get("action"))
+        log_ratio = log_prob - batch.get(self.loss.tensor_keys.sample_log_prob)
+        return float((torch.expm1(log_ratio) - log_ratio).mean())
+
+    # -- state ----------------------------------------------------------------------------
+
+    def _training_state(self) -> dict:
+        """A copy of everything an update changes: weights (and observation statistics inside
+        them), optimizer moments and step counts, the return normalizer and its running returns."""
+        returns = self.return_norm.returns
+        return copy.deepcopy({
+            "policy": self.policy.state_dict(), **self.state_dict(),
+            "returns": None if returns is None else returns.clone(),
+        })
+
+    def _restore_training_state(self, state: dict) -> None:
+        self.policy.load_state_dict(state["policy"])
+        self.load_state_dict(state)
+        self.return_norm.returns = state["returns"]
+
+    def state_dict(self) -> dict:
+        return {
+            "critic": self.critic.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "return_norm": self.return_norm.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.critic.load_state_dict(state["critic"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.return_norm.load_state_dict(state["return_norm"])
