@@ -52,7 +52,10 @@ MODES = ("standing", "forward", "backward", "lateral", "curved")
 # The thesis's batch: every recipe's curve is averaged over the same trailing frame window, so a
 # recipe with small batches does not cross a threshold earlier on batch-to-batch noise alone.
 WINDOW_FRAMES = 57_600
-LOSS_KEYS = {"action_std": "loss/action_std", "kl_early_stop": "loss/kl_early_stop", "lr": "loss/lr"}
+LOSS_KEYS = {"action_std": "loss/action_std", "kl_early_stop": "loss/kl_early_stop", "lr": "loss/lr",
+             "kl": "train/kl", "clip_fraction": "train/clip_fraction",  # PPO's trust region
+             "q_mean": "train/q_mean", "alpha": "train/alpha", "entropy": "train/entropy",  # SAC
+             "critic_loss": "loss/critic", "gradient_steps": "train/gradient_steps"}
 
 
 def mode_overrides(modes: str | None) -> list[str]:

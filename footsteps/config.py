@@ -83,6 +83,13 @@ class PPOConfig(AlgoConfig):
     desired_kl: float = 0.01
     ortho_init: bool = True  # SB3's orthogonal init, policy head gain 0.01 (footsteps/learners/ppo/models.py)
     normalize_rewards: bool = MISSING
+    # A floor on the policy's std (0: none), e.g. 0.05: the smoothness terms and the clipped
+    # objective cannot shrink exploration below it.
+    min_std: float = 0.0
+    # Before the first update of a fresh run: frames of the initial policy whose observations
+    # set the normalizer's statistics (0: none, the first update sees raw observations). The
+    # checkpoint keeps them.
+    obs_norm_warmup_frames: int = 0
 
 
 @dataclass

@@ -22,6 +22,7 @@ def make_models(cfg, env) -> PPOModels:
         cfg.arch.init_std,
         cfg.algo.normalize_observations,
         cfg.algo.ortho_init,
+        cfg.algo.min_std,
     )
 
 

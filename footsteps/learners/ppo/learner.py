@@ -9,6 +9,7 @@ from tensordict import TensorDictBase
 
 from footsteps.learners.base import Learner
 from footsteps.learners.ppo.builders import make_loss, make_mirror_loss, make_models
+from footsteps.learners.ppo.kl import gaussian_kl
 from footsteps.learners.ppo.update_stats import gaussian_entropy, value_stats
 
 
@@ -17,7 +18,9 @@ class PPOLearner(Learner):
     return, GAE, `epochs` passes of shuffled minibatches with gradient-norm clipping, an
     optional KL early stop and KL-adaptive step size, and the observation statistics updated
     from the batch after the update (so a batch is collected and trained on with the same
-    statistics)."""
+    statistics). The trust region is measured by the exact KL (footsteps.learners.ppo.kl):
+    train/kl after each update, the early stop at 1.5 x target_kl before each minibatch step
+    (SB3's convention) and the KL-adaptive step size after each."""
 
     def __init__(self, cfg, env):
         self.cfg = cfg
@@ -28,6 +31,7 @@ class PPOLearner(Learner):
         self.loss, self.advantage, self.return_norm = make_loss(cfg, self.policy, self.critic)
         self.mirror_loss = make_mirror_loss(cfg, env, self.models.head.net)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.algo.lr)
+        self.tested_kls: list[float] = []  # the last update's KL tests, in order (diagnostics)
 
     # -- the update -----------------------------------------------------------------------
 
@@ -42,10 +46,22 @@ class PPOLearner(Learner):
         if result is None:
             self._restore_training_state(before)
             return None
+        result.update(self.trust_region_stats(flat))  # before the statistics below move
         self.obs_norm.update(flat.get("observation"))
-        log_std = self.models.head.log_std
+        log_std = self.models.head.effective_log_std()
         result["loss/action_std"] = float(log_std.detach().exp().mean())
         return {**result, **critic_fit, "train/policy_entropy": gaussian_entropy(log_std)}
+
+    def prepare(self, env) -> None:
+        """Warm-start the observation statistics from algo.obs_norm_warmup_frames frames of the
+        initial policy, so the first update does not see raw observations."""
+        frames = int(self.cfg.algo.obs_norm_warmup_frames)
+        if frames <= 0 or not self.obs_norm.enabled:
+            return
+        steps = max(1, -(-frames // env.batch_size.numel()))
+        with torch.no_grad():
+            rollout = env.rollout(steps, self.policy, break_when_any_done=False)
+        self.obs_norm.update(rollout.get("observation"))
 
     @torch.no_grad()
     def _advantages(self, batch: TensorDictBase) -> None:
@@ -61,6 +77,7 @@ class PPOLearner(Learner):
         algo = self.cfg.algo
         stats, kl_stopped, steps = {}, False, 0
         kl_sum, kl_tests = 0.0, 0
+        self.tested_kls = []
         for _ in range(algo.epochs):
             for idx in torch.randperm(flat.numel()).split(algo.minibatch_size):
                 if stop:
@@ -68,8 +85,9 @@ class PPOLearner(Learner):
                 minibatch = flat[idx]
                 if algo.target_kl is not None:
                     # As SB3: skip the step on a minibatch the policy has already moved too far on.
-                    kl = self.approx_kl(minibatch)
+                    kl = self.exact_kl(minibatch)
                     kl_sum, kl_tests = kl_sum + kl, kl_tests + 1
+                    self.tested_kls.append(kl)
                     if kl > 1.5 * algo.target_kl:
                         kl_stopped = True
                         break
@@ -79,8 +97,8 @@ class PPOLearner(Learner):
                 break
         result = {f"loss/{k}": v / max(steps, 1) for k, v in stats.items()}
         if kl_tests:
-            # k3 estimate before each step (TorchRL's loss/kl_approx is k1, over the steps taken).
-            result["loss/kl_k3"] = kl_sum / kl_tests
+            # the exact KL of the minibatches tested before each step
+            result["loss/kl_tested"] = kl_sum / kl_tests
         result["loss/minibatch_steps"] = steps
         result["loss/kl_early_stop"] = float(kl_stopped)
         result["loss/lr"] = self.optimizer.param_groups[0]["lr"]
@@ -103,7 +121,7 @@ class PPOLearner(Learner):
         grad_norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), algo.max_grad_norm)
         self.optimizer.step()
         if algo.lr_schedule == "kl_adaptive":
-            self._adapt_lr(self.approx_kl(minibatch))
+            self._adapt_lr(self.exact_kl(minibatch))
         for key in ("loss_objective", "loss_critic", "kl_approx", "clip_fraction", "entropy"):
             if key in out.keys():
                 stats[key] = stats.get(key, 0.0) + float(out[key].detach().mean())
@@ -120,11 +138,31 @@ class PPOLearner(Learner):
                 group["lr"] = min(1e-2, group["lr"] * 1.5)
 
     @torch.no_grad()
-    def approx_kl(self, batch: TensorDictBase) -> float:
-        """KL(old || new) estimated as mean((r - 1) - log r), r = pi_new / pi_old (never < 0)."""
-        log_prob = self.policy.get_dist(batch).log_prob(batch.get("action"))
-        log_ratio = log_prob - batch.get(self.loss.tensor_keys.sample_log_prob)
-        return float((torch.expm1(log_ratio) - log_ratio).mean())
+    def exact_kl(self, batch: TensorDictBase) -> float:
+        """Mean over `batch` of KL(collecting policy || policy now), in nats over all action dims."""
+        loc, scale = self.models.head(batch.get("observation"))
+        return float(gaussian_kl(batch.get("loc"), batch.get("scale"), loc, scale).mean())
+
+    @torch.no_grad()
+    def trust_region_stats(self, batch: TensorDictBase) -> dict[str, float]:
+        """How far this update moved the policy, on the whole batch: the exact KL (train/kl),
+        the k3 estimate from the batch's own actions (train/kl_k3, for comparison) and the
+        fraction of those actions whose probability ratio left [1 - eps, 1 + eps]."""
+        log_ratio = self._log_ratio(batch)
+        ratio = log_ratio.exp()
+        eps = self.cfg.algo.clip_epsilon
+        return {
+            "train/kl": self.exact_kl(batch),
+            "train/kl_k3": float((torch.expm1(log_ratio) - log_ratio).mean()),
+            "train/clip_fraction": float(((ratio - 1).abs() > eps).float().mean()),
+            "train/ratio_max": float(ratio.max()),
+        }
+
+    def _log_ratio(self, batch: TensorDictBase) -> torch.Tensor:
+        # get_dist writes the new loc and scale into what it is given: not into the batch,
+        # whose "loc" and "scale" are the collecting policy's (exact_kl reads them).
+        log_prob = self.policy.get_dist(batch.select("observation")).log_prob(batch.get("action"))
+        return log_prob - batch.get(self.loss.tensor_keys.sample_log_prob)
 
     # -- state ----------------------------------------------------------------------------
 

@@ -24,14 +24,22 @@ ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
 class GaussianHead(nn.Module):
     """loc from the network, scale from a learned log-std that ignores the state."""
 
-    def __init__(self, net: nn.Module, action_dim: int, init_std: float):
+    def __init__(self, net: nn.Module, action_dim: int, init_std: float, min_std: float = 0.0):
         super().__init__()
         self.net = net
         self.log_std = nn.Parameter(torch.full((action_dim,), math.log(init_std)))
+        # A floor on the std (algo.min_std): exploration that the smoothness penalties or the
+        # clipped objective cannot drive to zero. 0: none.
+        self.min_log_std = math.log(min_std) if min_std > 0 else None
+
+    def effective_log_std(self) -> torch.Tensor:
+        if self.min_log_std is None:
+            return self.log_std
+        return self.log_std.clamp(min=self.min_log_std)
 
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         loc = self.net(observation)
-        return loc, self.log_std.exp().expand_as(loc)
+        return loc, self.effective_log_std().exp().expand_as(loc)
 
 
 def _mlp(in_features: int, out_features: int, hidden: list[int], activation: str) -> MLP:
@@ -79,6 +87,7 @@ def make_models(
     init_std: float,
     normalize_observations: bool = True,
     ortho_init: bool = True,
+    min_std: float = 0.0,
 ) -> PPOModels:
     """The policy (observation -> action distribution) and the critic (observation -> value)."""
     obs_norm = ObservationNorm(observation_size, enabled=normalize_observations)
@@ -89,7 +98,7 @@ def make_models(
         orthogonal_init(actor_mlp, head_gain=0.01)
         orthogonal_init(critic_mlp, head_gain=1.0)
     actor_net = nn.Sequential(obs_norm, actor_mlp)
-    head = GaussianHead(actor_net, action_dim, init_std)
+    head = GaussianHead(actor_net, action_dim, init_std, min_std)
     actor = ProbabilisticActor(
         TensorDictModule(
             head,
