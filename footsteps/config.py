@@ -47,6 +47,11 @@ class ArchConfig:
     # pose's targets, so the initial mean action holds the stand pose.
     action_offset: str = MISSING  # zero | stand
     action_scale: float = MISSING
+    # arch=simple: affine (offset + scale * action, clipped: the thesis's map with offset zero,
+    # scale 1) | asymmetric (each side of the offset scaled up to its own joint limit, so a
+    # stand target near a limit does not clip half the samples; footsteps.envs.transforms).
+    # Not set by the arch files, so configs saved before it load as affine.
+    action_map: str = "affine"
 
 
 @dataclass

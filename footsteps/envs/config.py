@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Optional
 
 from footsteps.rewards import THESIS_WEIGHTS
 from footsteps.sim.model import WALKER_OBSERVABLES
@@ -21,6 +21,14 @@ from footsteps.task.targets import TargetConfig
 
 ACTION_BOUNDS_MODES = ("clip", "error")
 PHYSICS_BACKENDS = ("mujoco", "warp")
+# What the grf reward and the published foot_force read (footsteps/sim/batch.py): dm_control's
+# foot and toe touch sensors (the thesis; their sites cover the forefoot only, so the heel's
+# contacts, about a quarter of the body weight in double stance, are not counted), or the normal
+# forces of every foot-ground contact (mj_contactForce), which add up to the body weight.
+FOOT_FORCE_SOURCES = ("touch", "contact")
+# The policy's `orientation` input: the root's rotation matrix in the world frame (dm_control's
+# observable, carrying the spawn yaw), or relative to the episode's spawn heading (heading-free).
+ORIENTATION_FRAMES = ("world", "spawn")
 
 
 @dataclass
@@ -31,6 +39,15 @@ class RandomizationConfig:
     spawn_yaw: float = math.pi  # rad, +-
     joint_fraction: float = 0.02  # joint angles q0 * (1 +- fraction)
     initial_phase: list[float] = field(default_factory=lambda: [0.0, 0.5])  # cycle fractions
+    # Domain randomization beyond the thesis (issue 18 item 7), all off by default:
+    joint_offset: float = 0.0  # rad, +- added to every joint angle at reset (within its range)
+    joint_velocity: float = 0.0  # rad/s, +- initial velocity of every joint
+    # Random horizontal pushes on the root during episodes: a force of uniform magnitude up to
+    # push_force (N) in a uniform direction, held push_duration seconds, one every
+    # push_interval = [min, max] seconds (uniform). 0: no pushes.
+    push_force: float = 0.0
+    push_duration: float = 0.2
+    push_interval: list[float] = field(default_factory=lambda: [2.0, 4.0])
 
 
 @dataclass
@@ -49,6 +66,9 @@ class TerminationConfig:
     # measured by benchmarks/self_collision_pairs.py, docs/learning.md) and keeps limb-limb ones.
     self_collision_min_tree_distance: int = 1
     max_steps: int = 800  # truncation
+    # The root (pelvis) tilted more than this from upright ends an episode (rad; null: never).
+    # Not in the thesis: it ends a fall before the height term sees it (issue 18 item 6).
+    max_tilt: Optional[float] = None
 
 
 @dataclass
@@ -60,6 +80,8 @@ class EnvConfig:
     num_threads: int = 0  # physics threads; 0: one per core
     action_bounds: str = "clip"  # an action outside [-1, 1]: clip it, or raise ("error")
     stand_pose: str = "auto"  # auto | mocap | solved (see footsteps.sim.stand_pose)
+    foot_force: str = "touch"  # touch (the thesis) | contact (FOOT_FORCE_SOURCES)
+    orientation_frame: str = "world"  # world (dm_control's) | spawn (heading-free)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     termination: TerminationConfig = field(default_factory=TerminationConfig)
     # The policy's input: these entries concatenated in this order (ObservationAssembly).
@@ -98,6 +120,9 @@ class TaskConfig:
 class RewardTermConfig:
     weight: float = 0.0
     params: dict[str, Any] = field(default_factory=dict)
+    # > 0: the weight grows linearly from 0 to `weight` over this many collected frames (the
+    # env's curriculum_frames, set by FootstepEnv.set_progress); 0: the full weight throughout.
+    ramp_frames: int = 0
 
 
 def _thesis_terms() -> dict[str, RewardTermConfig]:

@@ -27,9 +27,16 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from footsteps.array_namespace import constant, copy, namespace, norm
-from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
+from footsteps.envs.config import (
+    FOOT_FORCE_SOURCES,
+    ORIENTATION_FRAMES,
+    EnvConfig,
+    RewardConfig,
+    TaskConfig,
+)
 from footsteps.envs.render import FollowCamera, RenderOptions
 from footsteps.envs.task_state import JOINTS_TORQUE, task_state_spec
+from footsteps.envs.transforms import MEAN_ACTION_KEY
 from footsteps.geometry import quat_conj, quat_mul, quat_yaw, to_root_frame, yaw_quat
 from footsteps.rewards import RewardTermSet
 from footsteps.sim.backend import make_physics_batch
@@ -42,12 +49,16 @@ from footsteps.task.episode_start import EpisodeStarts
 from footsteps.task.episode_state import EpisodeState
 from footsteps.task.phase import PhaseClock
 from footsteps.task.planner import max_boxes
+from footsteps.task.pushes import PushSchedule
 from footsteps.task.targets import advance_targets, current_targets, seconds_to_steps
+from footsteps.task.termination import TERMINATION_CAUSES, TerminationTerms
 
 log = logging.getLogger(__name__)
 
-# What ended an episode, published each step under ("termination", cause); more than one may hold.
-TERMINATION_CAUSES = ("height", "self_collision", "diverged")
+# What ended an episode, published each step under ("termination", cause); more than one may
+# hold. footsteps.task.termination: height, self_collision, diverged, tilt (terminated) and
+# step_limit (truncated); a term that is off publishes False.
+__all__ = ["TERMINATION_CAUSES", "FootstepEnv"]
 
 
 def _owned_tensor(value) -> torch.Tensor:
@@ -76,6 +87,13 @@ class FootstepEnv(EnvBase):
         self.task = task or TaskConfig()
         self.reward_cfg = reward or RewardConfig()
         n = self.cfg.num_envs
+        if self.cfg.foot_force not in FOOT_FORCE_SOURCES:
+            raise ValueError(f"env.foot_force must be one of {FOOT_FORCE_SOURCES} "
+                             f"(got {self.cfg.foot_force!r})")
+        if self.cfg.orientation_frame not in ORIENTATION_FRAMES:
+            raise ValueError(f"env.orientation_frame must be one of {ORIENTATION_FRAMES} "
+                             f"(got {self.cfg.orientation_frame!r})")
+        self.termination = TerminationTerms.from_config(self.cfg.termination)
         super().__init__(batch_size=torch.Size([n]), device=device)
         self._camera: FollowCamera | None = None  # made by the first render()
         planner = self.task.planner
@@ -92,6 +110,7 @@ class FootstepEnv(EnvBase):
         self.clock = PhaseClock(self.task.phase, self.cfg.control_timestep)
         self.starts = EpisodeStarts(self.hm, self.stand, self.task, self.cfg.randomization, self.clock)
         self.dwell_steps = seconds_to_steps(self.task.targets.dwell_time, self.cfg.control_timestep)
+        self.pushes = PushSchedule(self.cfg.randomization, n, self.cfg.control_timestep)
         self.physics = make_physics_batch(self.hm, self.cfg, self.device)
         # The task code runs on the physics' arrays, in their namespace, device and float type.
         like = self.physics.sim.qpos
@@ -194,11 +213,14 @@ class FootstepEnv(EnvBase):
         # Episode starts are drawn on the CPU, one random stream per env, then written as one batch.
         starts = [self.starts.sample(self._rngs[i], self.curriculum_frames) for i in ids]
         self.episode.begin(ids, starts)
+        if self.pushes.enabled:
+            self.pushes.begin(ids, self._rngs)
         states = [start.state for start in starts]
         self.physics.reset_envs(ids, states)
         if len(ids):
             ep = self.episode
             ep.set_rows("prev_action", ids, np.stack([s.act for s in states]))  # = the ctrl set
+            ep.set_rows("prev_action_mean", ids, np.stack([s.act for s in states]))
             sensors = self.physics.sim.sensordata
             at = ids if self._xp is np else torch.as_tensor(ids, device=self._task_device)
             ep.set_rows("prev_torque", ids, sensors[at][:, self._index.torque_adr])
@@ -208,7 +230,11 @@ class FootstepEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._checked_action(tensordict.get("action"))
-        self._apply_balance_assist()
+        mean = tensordict.get(MEAN_ACTION_KEY, None)
+        # The policy's mean joint targets (reward.terms.action.params.mean_action); where no
+        # policy mean came with the action (random actions), the action itself.
+        mean = action if mean is None else self._checked_action(mean)
+        self._apply_root_forces()
         self.physics.step(action)
         ep = self.episode
         ep.step_count = ep.step_count + 1
@@ -232,19 +258,21 @@ class FootstepEnv(EnvBase):
         self._move_markers(moved, targets)
 
         obs, task = self._observe(feet, targets)
-        terms = self.rewards(self._reward_state(task, action))
+        terms = self.rewards(self._reward_state(task, action, mean))
         ep.prev_action = action
+        ep.prev_action_mean = mean
         ep.prev_torque = sim.sensordata[:, self._index.torque_adr]
 
-        term_cfg = self.cfg.termination
-        root_z = sim.xpos[:, self.hm.root_body, 2]
         diverged = copy(self.physics.diverged)  # MuJoCo's is rewritten in place
-        fallen = root_z - ep.ground_z < term_cfg.min_root_height
-        collided = contacts.self_collision & self.self_collision_terminates
-        terminated = fallen | diverged | collided
-        truncated = (ep.step_count >= term_cfg.max_steps) & ~terminated
+        state = {
+            "root_height": sim.xpos[:, self.hm.root_body, 2] - ep.ground_z,
+            "root_quat": self._heading_quat(),
+            "self_collision": contacts.self_collision & self.self_collision_terminates,
+            "diverged": diverged,
+            "step_count": ep.step_count,
+        }
+        causes, terminated, truncated = self.termination(state, xp.zeros_like(diverged))
         self._count_diverged(diverged)
-        causes = {"height": fallen, "self_collision": collided, "diverged": diverged}
         return self._output(obs, task, terms, terminated, truncated, causes)
 
     def set_progress(self, frames: int | None = None, assist_level: float | None = None) -> None:
@@ -283,19 +311,27 @@ class FootstepEnv(EnvBase):
     def _on_host(self) -> bool:
         return self._task_device.type == "cpu"
 
-    def _apply_balance_assist(self) -> None:
-        """Set the pelvis force of the balance assist for this control step, from the state it
-        starts from (footsteps/task/balance_assist.py)."""
+    def _apply_root_forces(self) -> None:
+        """Set the root force for this control step: the balance assist's pelvis spring, from
+        the state it starts from (footsteps/task/balance_assist.py), plus a random push
+        (footsteps/task/pushes.py). None when neither acts (the batches then skip the write)."""
+        force = self._balance_assist_force()
+        if self.pushes.enabled:
+            push = self.pushes.step(self._rngs)
+            if push is not None:
+                push = constant(push, self.physics.sim.qpos)
+                force = push if force is None else force + push
+        self.physics.set_root_force(force)
+
+    def _balance_assist_force(self):
         assist, scale = self.task.balance_assist, self.balance_assist_scale
-        if scale == 0.0:  # the batches skip the write when no force is applied
-            self.physics.set_root_force(None)
-            return
+        if scale == 0.0:
+            return None
         sim, root = self.physics.sim, self.hm.root_body
         adr = self.hm.root_dof_adr
         velocity = sim.qvel[:, adr : adr + 3]  # a free joint's linear velocity: world frame
-        force = assist_force(sim.subtree_com[:, root], self._sole_points(), velocity,
-                             scale * assist.stiffness, scale * assist.damping)
-        self.physics.set_root_force(force)
+        return assist_force(sim.subtree_com[:, root], self._sole_points(), velocity,
+                            scale * assist.stiffness, scale * assist.damping)
 
     def _count_diverged(self, diverged) -> None:
         if not self._on_host():  # no host read per step: counted there, read by diverged_count
@@ -375,11 +411,17 @@ class FootstepEnv(EnvBase):
         grf_ind, spd_ind = self.clock.indicators(ep.phase, ep.standing)
         t1, t2 = targets or current_targets(ep.footsteps, ep.index)
         foot_vel = body_linear_velocity(sim, ix.foot_bodies, hm.root_body)
-        touch = sim.sensordata[:, ix.foot_touch_adr]  # [N, foot, foot|toes]
+        if self.cfg.foot_force == "contact":  # every foot-ground contact's normal force
+            force = self.physics.contacts.foot_force
+            contact = force > hm.touch_threshold
+        else:  # the thesis: the foot and toe touch sensors (forefoot sites)
+            touch = sim.sensordata[:, ix.foot_touch_adr]  # [N, foot, foot|toes]
+            force = touch.sum(axis=-1)
+            contact = (touch > hm.touch_threshold).any(axis=-1)
         return {
-            "foot_force": touch.sum(axis=-1),
+            "foot_force": force,
             "foot_speed": norm(foot_vel),
-            "foot_contact": (touch > hm.touch_threshold).any(axis=-1),
+            "foot_contact": contact,
             "foot_pos": self._sole_points() if feet is None else feet,
             "phase": ep.phase,
             "grf_indicator": grf_ind,
@@ -395,12 +437,14 @@ class FootstepEnv(EnvBase):
             "head_pos": sim.xpos[:, hm.head_body],
         }
 
-    def _reward_state(self, task: TensorDict, action) -> TensorDict:
+    def _reward_state(self, task: TensorDict, action, mean=None) -> TensorDict:
         """The published task state plus what only the reward terms read (footsteps.rewards)."""
         ep, sim = self.episode, self.physics.sim
         extra = {
             "action": action,
             "prev_action": ep.prev_action,
+            "action_mean": action if mean is None else mean,
+            "prev_action_mean": ep.prev_action_mean,
             "torque": sim.sensordata[:, self._index.torque_adr],
             "prev_torque": ep.prev_torque,
         }
@@ -417,11 +461,21 @@ class FootstepEnv(EnvBase):
         local = to_root_frame(targets, task["root_pos"], yaw)
         return {"clock": self.clock.clock(task["phase"]), "footsteps": local.reshape(len(local), 8)}
 
+    def _heading_free_orientation(self, xmat):
+        """The root's rotation matrix [N, 9] relative to the spawn heading: Rz(-yaw0) R."""
+        xp, yaw = self._xp, self.episode.spawn_yaw
+        c, s = xp.cos(yaw)[:, None], xp.sin(yaw)[:, None]
+        rows = xmat.reshape(len(xmat), 3, 3)
+        return xp.concatenate([c * rows[:, 0] + s * rows[:, 1], c * rows[:, 1] - s * rows[:, 0],
+                               rows[:, 2]], axis=-1)
+
     def _observe(self, feet=None, targets=None) -> tuple[dict, TensorDict]:
         """The walker's and the task's observations (arrays of the physics' namespace, possibly
         views of its arrays), and the task state (float32 tensors on the physics' device)."""
         task = self._task_state(feet, targets)
         obs = walker_observations(self.hm, self.physics.sim, self._index)
+        if self.cfg.orientation_frame == "spawn":
+            obs["orientation"] = self._heading_free_orientation(obs["orientation"])
         obs.update(self._task_observations(task))
         obs[JOINTS_TORQUE] = self.physics.sim.actuator_force * self._gear
         tensors = {k: _owned_tensor(v) for k, v in task.items()}

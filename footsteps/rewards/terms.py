@@ -17,6 +17,8 @@ State keys read here (float32, world frame, SI units):
     ground_z [N]           height of the lowest foot-floor contact point
     body_weight [N]        m * g of the walker
     action, prev_action [N,A]        joint targets now and at the previous step
+    action_mean, prev_action_mean [N,A]  the policy's mean joint targets now and before (the
+                                     sampled ones where the policy's mean is not at hand)
     torque, prev_torque [N,6]        torque sensor readings now and at the previous step
 """
 
@@ -113,9 +115,16 @@ def upper(state: TensorDict, *, scale: float = 10.0) -> torch.Tensor:
     return torch.exp(-scale * lean.square().sum(dim=-1))
 
 
-def action(state: TensorDict, *, scale: float = 5.0) -> torch.Tensor:
-    """Smooth control: penalizes the mean absolute change of the joint targets per step."""
-    change = (state["action"] - state["prev_action"]).abs().mean(dim=-1)
+def action(state: TensorDict, *, scale: float = 5.0, mean_action: bool = False) -> torch.Tensor:
+    """Smooth control: penalizes the mean absolute change of the joint targets per step.
+
+    mean_action: on the policy's mean action (action_mean, prev_action_mean) rather than the
+    sampled one, so the exploration noise itself is not penalized (not in the thesis).
+    """
+    if mean_action:
+        change = (state["action_mean"] - state["prev_action_mean"]).abs().mean(dim=-1)
+    else:
+        change = (state["action"] - state["prev_action"]).abs().mean(dim=-1)
     return torch.exp(-scale * change)
 
 

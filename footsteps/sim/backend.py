@@ -24,6 +24,12 @@ def make_physics_batch(hm: HumanoidModel, cfg, device: str | torch.device):
     if cfg.backend == "warp":
         from footsteps.sim.warp_batch import WarpPhysicsBatch
 
+        if getattr(cfg, "foot_force", "touch") != "touch":
+            raise ValueError(
+                "env.foot_force=contact is not supported with env.backend=warp yet (it sums "
+                "mj_contactForce per contact on the host); use env.backend=mujoco or "
+                "env.foot_force=touch"
+            )
         if min_distance != 1:
             raise ValueError(
                 "env.termination.self_collision_min_tree_distance other than 1 is not supported "
@@ -34,4 +40,5 @@ def make_physics_batch(hm: HumanoidModel, cfg, device: str | torch.device):
     from footsteps.sim.batch import PhysicsBatch
 
     return PhysicsBatch(hm, cfg.num_envs, cfg.num_threads or None,
-                        self_collision_min_tree_distance=min_distance)
+                        self_collision_min_tree_distance=min_distance,
+                        foot_forces=getattr(cfg, "foot_force", "touch") == "contact")

@@ -52,12 +52,13 @@ def ctrl_only_sets_act_dot(model: mujoco.MjModel) -> bool:
 
 @dataclass
 class InitialState:
-    """What a reset writes into an env's MjData (velocities start at zero)."""
+    """What a reset writes into an env's MjData (velocities zero unless qvel is given)."""
 
     qpos: np.ndarray
     act: np.ndarray
     mocap_pos: np.ndarray
     mocap_quat: np.ndarray
+    qvel: np.ndarray | None = None
 
 
 class ContactSummary:
@@ -66,6 +67,9 @@ class ContactSummary:
     def __init__(self, n: int):
         self.ground_z = np.full(n, np.nan)  # lowest foot-ground contact z (nan: no contact)
         self.self_collision = np.zeros(n, dtype=bool)
+        # (left, right) sum of the normal forces of the foot and toe geoms' contacts with the
+        # ground, N (mj_contactForce; only with foot_forces=True, else zeros)
+        self.foot_force = np.zeros((n, 2))
 
 
 def self_collision_pairs(hm: HumanoidModel, min_tree_distance: int = 1) -> np.ndarray:
@@ -86,7 +90,7 @@ def self_collision_pairs(hm: HumanoidModel, min_tree_distance: int = 1) -> np.nd
 
 class PhysicsBatch:
     def __init__(self, hm: HumanoidModel, num_envs: int, num_threads: int | None = None,
-                 self_collision_min_tree_distance: int = 1):
+                 self_collision_min_tree_distance: int = 1, foot_forces: bool = False):
         self.hm = hm
         self.model = hm.model
         self.datas = [mujoco.MjData(hm.model) for _ in range(num_envs)]
@@ -99,6 +103,8 @@ class PhysicsBatch:
         foot = hm.foot_geom_side >= 0
         self._self_pair = self_collision_pairs(hm, self_collision_min_tree_distance)
         self._foot_ground_pair = np.outer(foot, hm.ground_geom) | np.outer(hm.ground_geom, foot)
+        self._foot_forces = bool(foot_forces)
+        self._force6 = np.zeros(6)
         threads = num_threads or os.cpu_count() or 1
         threads = max(1, min(threads, num_envs))
         bounds = np.linspace(0, num_envs, threads + 1).astype(int)
@@ -182,6 +188,8 @@ class PhysicsBatch:
 
     def _summarize_contacts(self, i: int, data) -> None:
         ground_z, self_collision = np.nan, False
+        forces = self.contacts.foot_force[i]
+        forces[:] = 0.0
         if data.ncon:
             contact = data.contact
             g1, g2 = contact.geom.T
@@ -189,8 +197,18 @@ class PhysicsBatch:
             foot_ground = self._foot_ground_pair[g1, g2]
             if foot_ground.any():
                 ground_z = contact.pos[foot_ground, 2].min()
+                if self._foot_forces:
+                    self._add_foot_forces(data, np.flatnonzero(foot_ground), g1, g2, forces)
         self.contacts.ground_z[i] = ground_z
         self.contacts.self_collision[i] = self_collision
+
+    def _add_foot_forces(self, data, contacts: np.ndarray, g1, g2, out: np.ndarray) -> None:
+        """Add each foot-ground contact's normal force (contact frame, N) to its foot's row."""
+        side = np.maximum(self.hm.foot_geom_side[g1[contacts]], self.hm.foot_geom_side[g2[contacts]])
+        f6 = self._force6
+        for c, s in zip(contacts.tolist(), side.tolist()):
+            mujoco.mj_contactForce(self.model, data, c, f6)
+            out[s] += f6[0]
 
     # -- resets -----------------------------------------------------------------------------
 
@@ -212,6 +230,8 @@ class PhysicsBatch:
             state, data = self._pending_resets[int(i)], self.datas[i]
             mujoco.mj_resetData(self.model, data)
             data.qpos[:] = state.qpos
+            if state.qvel is not None:
+                data.qvel[:] = state.qvel
             data.act[:] = state.act
             data.ctrl[:] = state.act
             data.mocap_pos[:] = state.mocap_pos

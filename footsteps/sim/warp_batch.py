@@ -260,6 +260,10 @@ class WarpPhysicsBatch:
         with wp.ScopedDevice(self.device):
             mjw.reset_data(self.model, self.data, reset=wp.from_torch(mask))
             t["qpos"][rows] = f32("qpos")
+            if any(s.qvel is not None for s in states):
+                t["qvel"][rows] = torch.as_tensor(np.stack([
+                    np.zeros(self.hm.model.nv) if s.qvel is None else s.qvel for s in states
+                ]), dtype=torch.float32, device=dev)
             t["act"][rows] = f32("act")
             t["ctrl"][rows] = f32("act")
             t["mocap_pos"][rows] = f32("mocap_pos")

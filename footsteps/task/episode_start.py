@@ -32,6 +32,7 @@ class EpisodeStart:
     phase: int
     mode: str
     start_height: float
+    spawn_yaw: float = 0.0  # the spawn heading (env.orientation_frame=spawn)
 
 
 class EpisodeStarts:
@@ -60,8 +61,17 @@ class EpisodeStarts:
         joints = self.stand.joints * (
             1 + rng.uniform(-rand.joint_fraction, rand.joint_fraction, self.stand.joints.shape)
         )
+        # Beyond the thesis (off by default, so the draws above stay the random stream's
+        # contract): additive joint offsets and joint velocities.
+        if rand.joint_offset > 0:
+            joints = joints + rng.uniform(-rand.joint_offset, rand.joint_offset, joints.shape)
         low, high = self.hm.joint_range.T
         joints = np.clip(joints, low, high)
+        qvel = None
+        if rand.joint_velocity > 0:
+            qvel = np.zeros(self.hm.model.nv)
+            qvel[self.hm.joint_dof_adr] = rng.uniform(
+                -rand.joint_velocity, rand.joint_velocity, len(self.hm.joint_dof_adr))
 
         mocap_pos, mocap_quat = self.box_poses(plan, spawn_xy, spawn_yaw)
         state = InitialState(
@@ -69,9 +79,11 @@ class EpisodeStarts:
             act=self.initial_activation(joints),
             mocap_pos=mocap_pos,
             mocap_quat=mocap_quat,
+            qvel=qvel,
         )
         footsteps = place_in_world(plan.footsteps, spawn_xy, spawn_yaw)
-        return EpisodeStart(state, footsteps, int(phase), plan.mode, plan.start_height)
+        return EpisodeStart(state, footsteps, int(phase), plan.mode, plan.start_height,
+                            float(spawn_yaw))
 
     def pose_qpos(self, joints, root_xy, root_yaw: float, ground: float) -> np.ndarray:
         """qpos of the stand pose turned by root_yaw, at root_xy, standing on `ground`."""

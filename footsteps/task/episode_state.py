@@ -31,6 +31,8 @@ class EpisodeState:
     ground_z: object  # last known lowest foot-ground contact
     prev_action: object  # [N, 56]
     prev_torque: object  # [N, 6]
+    spawn_yaw: object  # the spawn heading, rad
+    prev_action_mean: object  # [N, 56] the policy's mean joint targets at the previous step
 
     @classmethod
     def empty(cls, n: int, num_steps: int, nu: int, like=None) -> "EpisodeState":
@@ -49,6 +51,7 @@ class EpisodeState:
         return cls(
             footsteps=f(num_steps, 4), index=i(), dwell=i(), phase=i(), standing=standing,
             mode=i(), step_count=i(), reached=i(), ground_z=f(), prev_action=f(nu), prev_torque=f(6),
+            spawn_yaw=f(), prev_action_mean=f(nu),
         )
 
     def set_rows(self, name: str, ids: np.ndarray, values) -> None:
@@ -77,3 +80,4 @@ class EpisodeState:
         self.set_rows("standing", ids, np.array([s.mode == "standing" for s in starts]))
         self.set_rows("mode", ids, np.array([PLAN_MODES.index(s.mode) for s in starts]))
         self.set_rows("ground_z", ids, np.array([s.start_height for s in starts], dtype=float))
+        self.set_rows("spawn_yaw", ids, np.array([s.spawn_yaw for s in starts], dtype=float))

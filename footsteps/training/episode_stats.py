@@ -20,7 +20,10 @@ from dataclasses import dataclass, field
 
 from tensordict import TensorDictBase
 
-TERMINATION_CAUSES = ("height", "self_collision", "diverged")
+# Every cause the env publishes under ("termination", name) (footsteps.task.termination):
+# height, self_collision, diverged, tilt (terminated) and step_limit (truncated); each becomes
+# `termination/<name>`, its share of the episodes that ended.
+from footsteps.task.termination import TERMINATION_CAUSES  # noqa: E402
 
 
 @dataclass
