@@ -1,21 +1,43 @@
-"""Range checks of a composed config, run before anything heavy is built.
+"""Every setting of a config checked early, in one place, before anything heavy is built.
 
-Hydra's structured schema already refuses unknown keys and wrong types; this refuses values of
-the right type that cannot work (a zero minibatch, gamma 1.5, an unknown observation key), all
-at once, each naming the key, the value and the valid range, so a typo costs seconds rather
+Hydra's structured schema refuses wrong types; `unknown_keys` also refuses keys the schema does
+not have when they were added with `+` (which Hydra allows into struct configs). This module
+refuses values of the right type that cannot work (a zero minibatch, gamma 1.5, NaN anywhere, an
+unknown observation key, device=cuda without a GPU, a total_frames that would run for years),
+all at once, each naming the key, the value and the valid range, so a typo costs seconds rather
 than a run that crashes after its first update or trains doing nothing.
+
+The dataclasses' own `__post_init__` checks (footsteps.envs.config, footsteps.task.*) go through
+the section checks here too (`env_problems`, `planner_problems`, ...), so a config built without
+Hydra is held to the same rules, with the same messages.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
-__all__ = ["ConfigError", "check_config", "config_problems"]
+__all__ = ["ConfigError", "check_config", "config_problems", "raise_problems", "unknown_keys"]
 
 
 class ConfigError(ValueError):
     """One or more config values are out of range."""
+
+
+def raise_problems(problems: list[str]) -> None:
+    """For a __post_init__: raise one ConfigError (a ValueError) listing `problems`, or return."""
+    if problems:
+        raise ConfigError("; ".join(problems))
+
+
+_ABSENT = object()
+
+
+def _get(obj: Any, name: str, default: Any = _ABSENT) -> Any:
+    if isinstance(obj, dict):
+        return obj.get(name, default) if default is not _ABSENT else obj[name]
+    return getattr(obj, name, default) if default is not _ABSENT else getattr(obj, name)
 
 
 def _select(cfg: Any, key: str) -> Any:
@@ -42,6 +64,20 @@ def _number(low: float | None = None, high: float | None = None, low_open: bool 
     return ok, f"{kind} {' and '.join(filter(None, [lo, hi]))}".strip()
 
 
+def _finite(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _frames(v: Any) -> bool:
+    """A frame threshold: a number >= 0, or +inf (never)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0 and not math.isnan(v)
+
+
+def _inf_allowed(key: str, value: float) -> bool:
+    """Frame thresholds (task.*_frames: hold_frames, end_frames, ...) may be +inf: never."""
+    return value == math.inf and key.rsplit(".", 1)[-1].endswith("_frames") and key.startswith("task.")
+
+
 _POSITIVE_INT = _number(1, integer=True)
 _NON_NEGATIVE_INT = _number(0, integer=True)
 _POSITIVE = _number(0, low_open=True)
@@ -49,112 +85,541 @@ _NON_NEGATIVE = _number(0)
 _UNIT = _number(0, 1)
 
 LR_SCHEDULES = ("fixed", "kl_adaptive")
+ALGOS = ("ppo", "sac")
+SAC_VARIANTS = ("sac", "crossq")
+SAC_CRITIC_TYPES = ("mlp", "layernorm", "simba", "batchrenorm")
+ARCHS = ("simple", "locomotion", "general")
+COLLECTOR_BACKENDS = ("direct", "process", "ray")
+LOGGER_BACKENDS = ("wandb", "csv", "none")
+STAND_POSES = ("auto", "mocap", "solved")
+RESUME_VALUES = (True, False, "force")
+MAX_TOTAL_FRAMES = 1e12
+# Frames per second assumed for the ETA of a too-long run when none was measured in its folder
+# (one CPU run of the thesis's setup: docs/learning.md measures a few hundred).
+REFERENCE_FPS = 500.0
 
-# key: (predicate, description of the valid range)
+# Settings of every learner. key: (predicate, description of the valid range)
 _RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "algo.total_frames": _POSITIVE_INT,
     "algo.frames_per_batch": _POSITIVE_INT,
+    "algo.gamma": _UNIT,
+    "algo.mirror_coef": _NON_NEGATIVE,
+    "arch.action_scale": _POSITIVE,
+    "arch.init_std": _POSITIVE,
+    "arch.action_bound": _POSITIVE,
+    "decoder.max_latent": _POSITIVE,
+    "env.num_envs": _POSITIVE_INT,
+    "env.num_threads": _NON_NEGATIVE_INT,
+    "env.physics_timestep": _POSITIVE,
+    "env.control_timestep": _POSITIVE,
+    "env.termination.max_steps": _POSITIVE_INT,
+    "env.termination.self_collision_after_frames": _NON_NEGATIVE_INT,
+    "env.termination.self_collision_min_tree_distance": _POSITIVE_INT,
+    "env.termination.min_root_height": _number(0, 5),
+    "env.randomization.spawn_xy": _number(0, 1000),
+    "env.randomization.spawn_yaw": _number(0, math.pi),
+    "env.randomization.joint_fraction": _number(0, 1, high_open=True),
+    "collector.num_workers": _POSITIVE_INT,
+    "checkpoint_every": _POSITIVE_INT,
+    "torch_threads": _NON_NEGATIVE_INT,
+    "lock_lease_s": _POSITIVE,
+    "logger.video_every": _NON_NEGATIVE_INT,
+    "seed": _NON_NEGATIVE_INT,
+}
+
+_PPO_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "algo.minibatch_size": _POSITIVE_INT,
     "algo.epochs": _POSITIVE_INT,
     "algo.lr": _POSITIVE,
-    "algo.gamma": _UNIT,
     "algo.gae_lambda": _UNIT,
     "algo.clip_epsilon": _POSITIVE,
     "algo.max_grad_norm": _POSITIVE,
     "algo.entropy_coef": _NON_NEGATIVE,
     "algo.critic_coef": _NON_NEGATIVE,
-    "algo.mirror_coef": _NON_NEGATIVE,
     "algo.desired_kl": _POSITIVE,
-    "arch.action_scale": _POSITIVE,
-    "arch.init_std": _POSITIVE,
-    "arch.action_bound": _POSITIVE,
-    "env.num_envs": _POSITIVE_INT,
-    "env.num_threads": _NON_NEGATIVE_INT,
-    "env.termination.max_steps": _POSITIVE_INT,
-    "env.termination.self_collision_after_frames": _NON_NEGATIVE_INT,
-    "env.termination.self_collision_min_tree_distance": _POSITIVE_INT,
-    "collector.num_workers": _POSITIVE_INT,
-    "checkpoint_every": _POSITIVE_INT,
-    "torch_threads": _NON_NEGATIVE_INT,
-    "lock_lease_s": _POSITIVE,
+}
+
+_SAC_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "algo.utd_ratio": _POSITIVE,
+    "algo.batch_size": _POSITIVE_INT,
+    "algo.buffer_size": _POSITIVE_INT,
+    "algo.warmup_frames": _NON_NEGATIVE_INT,
+    "algo.tau": _number(0, 1, low_open=True),
+    "algo.actor_lr": _POSITIVE,
+    "algo.critic_lr": _POSITIVE,
+    "algo.alpha_lr": _POSITIVE,
+    "algo.init_alpha": _POSITIVE,
+    "algo.num_critics": _POSITIVE_INT,
+    "algo.policy_delay": _POSITIVE_INT,
+    "algo.reward_scale": _POSITIVE,
+    "algo.adam_beta1": _number(0, 1, high_open=True),
+    "algo.renorm_momentum": _number(0, 1, low_open=True),
+    "algo.renorm_warmup_steps": _NON_NEGATIVE_INT,
 }
 
 
-def config_problems(cfg: Any) -> list[str]:
-    """Every out-of-range value of `cfg` (a footsteps Config or a dict of one), as sentences."""
+# -- unknown keys -----------------------------------------------------------------------------
+
+
+def unknown_keys(dcfg: Any) -> list[str]:
+    """Keys of a composed DictConfig that its schema does not have (added with `+key=value`, which
+    Hydra lets into struct configs), as sentences naming each with the valid keys beside it.
+    Free-form mappings (extra, reward.terms, a term's params, decoder.checkpoints) take any key."""
+    from omegaconf import DictConfig, ListConfig, OmegaConf
+
+    problems: list[str] = []
+
+    def walk(node: Any, prefix: str) -> None:
+        if isinstance(node, ListConfig):
+            for i, item in enumerate(node._iter_ex(resolve=False) if hasattr(node, "_iter_ex") else []):
+                walk(item, f"{prefix}[{i}]")
+            return
+        if not isinstance(node, DictConfig):
+            return
+        schema = OmegaConf.get_type(node)
+        fields = ({f.name for f in dataclasses.fields(schema)}
+                  if schema is not None and dataclasses.is_dataclass(schema) else None)
+        for key in node.keys():
+            name = f"{prefix}.{key}" if prefix else str(key)
+            if fields is not None and key not in fields:
+                import difflib
+
+                close = difflib.get_close_matches(str(key), sorted(fields), n=1)
+                hint = f" (did you mean {prefix + '.' if prefix else ''}{close[0]}?)" if close else ""
+                problems.append(f"{name} is not a setting{hint}: {prefix or 'the top level'} has only "
+                                f"{', '.join(sorted(fields))}")
+                continue
+            walk(node._get_node(key), name)
+
+    walk(dcfg, "")
+    return problems
+
+
+# -- sections (also called by the dataclasses' __post_init__) ---------------------------------
+
+
+def mode_probs_problems(mode_probs: Any, key: str = "task.planner.mode_probs") -> list[str]:
+    from footsteps.task.planner import MODES
+
+    probs = dict(mode_probs or {})
+    unknown = set(probs) - set(MODES)
+    if unknown:
+        return [f"{key} has unknown modes {sorted(unknown)}; use only {', '.join(MODES)}"]
+    if not all(_finite(p) for p in probs.values()) or any(p < 0 for p in probs.values()):
+        return [f"{key} must be non-negative numbers (got {probs}); use 0 to disable a mode"]
+    if not sum(probs.values()) > 0:
+        return [f"{key} sums to 0; give at least one mode a positive probability"]
+    return []
+
+
+def planner_problems(p: Any, key: str = "task.planner") -> list[str]:
+    problems = mode_probs_problems(_get(p, "mode_probs"), f"{key}.mode_probs")
+    step = _get(p, "step_length")
+    tread = _get(p, "stair_tread")
+    tread = step if tread is None else tread
+    for name in ("step_length", "backward_step_length", "lateral_step_length", "step_width",
+                 "curve_step_length", "stair_tread", "stair_width", "platform_length"):
+        value = tread if name == "stair_tread" else _get(p, name)
+        if not (_finite(value) and value > 0):
+            problems.append(f"{key}.{name} must be > 0 (got {value}); set a positive length in metres")
+    turn = _get(p, "curve_max_turn")
+    if not (_finite(turn) and turn >= 0):
+        problems.append(f"{key}.curve_max_turn must be >= 0 (got {turn}); it is a bound on |turn| in radians")
+    platform = _get(p, "platform_length")
+    if _finite(platform) and _finite(tread) and platform < tread:
+        problems.append(f"{key}.platform_length ({platform}) must be >= stair_tread ({tread}): the "
+                        "platform replaces the first tread")
+    steps = _get(p, "num_steps")
+    if not (_finite(steps) and steps >= 2):
+        problems.append(f"{key}.num_steps must be >= 2 (got {steps}) so that T2 differs from T1; use a "
+                        "longer plan")
+    return problems
+
+
+def phase_problems(p: Any, key: str = "task.phase") -> list[str]:
+    problems = []
+    for name in ("swing_duration", "stance_duration"):
+        value = _get(p, name)
+        if not (_finite(value) and value > 0):
+            problems.append(f"{key}.{name} must be > 0 s (got {value})")
+    shrink = _get(p, "shrink")
+    if not (_finite(shrink) and 0 < shrink < 0.5):
+        problems.append(f"{key}.shrink must be in (0, 0.5) (got {shrink}): the two ends of an interval "
+                        "must not meet or touch its neighbours")
+    return problems
+
+
+def target_problems(t: Any, key: str = "task.targets") -> list[str]:
+    problems = []
+    radius, dwell = _get(t, "radius"), _get(t, "dwell_time")
+    if not (_finite(radius) and radius > 0):
+        problems.append(f"{key}.radius must be > 0 m (got {radius})")
+    if not (_finite(dwell) and dwell > 0):
+        problems.append(f"{key}.dwell_time must be > 0 s (got {dwell}); a zero dwell would advance "
+                        "targets without any foot on them")
+    return problems
+
+
+def stairs_problems(c: Any, key: str = "task.curriculum") -> list[str]:
+    problems = []
+    start, end, height = _get(c, "start_frames"), _get(c, "end_frames"), _get(c, "max_height")
+    if not (_frames(start) and _frames(end) and start <= end):
+        problems.append(f"{key}.start_frames ({start}) must be <= end_frames ({end}), both >= 0; swap them")
+    if not (_finite(height) and height >= 0):
+        problems.append(f"{key}.max_height must be >= 0 m (got {height}); the sign is sampled per plan")
+    return problems
+
+
+def mode_curriculum_problems(c: Any, key: str = "task.mode_curriculum") -> list[str]:
+    stages = list(_get(c, "stages") or [])
+    frames = [_get(s, "frames", None) for s in stages]
+    problems = []
+    if not all(_frames(f) for f in frames) or frames != sorted(frames) or len(set(frames)) != len(frames):
+        problems.append(f"{key}.stages must have increasing frames (got {frames})")
+    for i, stage in enumerate(stages):
+        problems += mode_probs_problems(_get(stage, "mode_probs", {}), f"{key}.stages[{i}].mode_probs")
+    return problems
+
+
+def balance_assist_problems(b: Any, key: str = "task.balance_assist") -> list[str]:
+    from footsteps.task.balance_assist import SCHEDULES
+
+    problems = []
+    schedule = _get(b, "schedule")
+    if schedule not in SCHEDULES:
+        problems.append(f"{key}.schedule must be one of {', '.join(SCHEDULES)} (got {schedule!r})")
+    step, length, episodes = _get(b, "step"), _get(b, "success_length"), _get(b, "min_episodes")
+    if not (_finite(step) and 0 < step <= 1 and _finite(length) and length > 0
+            and _finite(episodes) and episodes >= 1):
+        problems.append(f"{key} needs 0 < step <= 1, success_length > 0 and min_episodes >= 1 (got {step}, "
+                        f"{length}, {episodes})")
+    stiffness, damping = _get(b, "stiffness"), _get(b, "damping")
+    if not (_finite(stiffness) and _finite(damping) and stiffness >= 0 and damping >= 0):
+        problems.append(f"{key}.stiffness and damping must be >= 0 (got {stiffness}, {damping}); 0 turns "
+                        "the assist off")
+    hold, end = _get(b, "hold_frames"), _get(b, "end_frames")
+    if not (_frames(hold) and _frames(end)) or hold > end:
+        problems.append(f"{key}.hold_frames ({hold:g}) must be <= end_frames ({end:g}): full strength until "
+                        "hold_frames, zero from end_frames" if _frames(hold) and _frames(end) else
+                        f"{key}.hold_frames and end_frames must be numbers >= 0, or inf (got {hold}, {end})")
+    return problems
+
+
+def _interval_problem(value: Any, key: str, low: float, high: float | None, what: str) -> list[str]:
+    items = list(value) if isinstance(value, (list, tuple)) or hasattr(value, "__iter__") and not isinstance(value, str) else None
+    if (items is None or len(items) != 2 or not all(_finite(v) for v in items) or items[0] > items[1]
+            or items[0] < low or (high is not None and items[1] > high)):
+        bound = f"in [{low:g}, {high:g}]" if high is not None else f">= {low:g}"
+        return [f"{key}={value!r} must be [low, high] with low <= high, both {bound} ({what})"]
+    return []
+
+
+def env_problems(env: Any, key: str = "env") -> list[str]:
+    """The env's own settings (EnvConfig.__post_init__ and config_problems)."""
+    from footsteps.envs import config as env_config
+
+    problems = []
+    num_envs = _get(env, "num_envs")
+    if not (_finite(num_envs) and num_envs >= 1):
+        problems.append(f"{key}.num_envs must be >= 1 (got {num_envs})")
+    choices = {"backend": env_config.PHYSICS_BACKENDS, "action_bounds": env_config.ACTION_BOUNDS_MODES,
+               "stand_pose": STAND_POSES,
+               "foot_force": getattr(env_config, "FOOT_FORCE_SOURCES", None),
+               "orientation_frame": getattr(env_config, "ORIENTATION_FRAMES", None)}
+    for name, valid in choices.items():
+        value = _get(env, name, _ABSENT)
+        if valid is not None and value is not _ABSENT and value not in valid:
+            problems.append(f"{key}.{name} must be one of {tuple(valid)} (got {value!r})")
+    term = _get(env, "termination")
+    if not (_finite(_get(term, "max_steps")) and _get(term, "max_steps") >= 1):
+        problems.append(f"{key}.termination.max_steps must be >= 1")
+    distance = _get(term, "self_collision_min_tree_distance")
+    if not (_finite(distance) and distance >= 1):
+        problems.append(f"{key}.termination.self_collision_min_tree_distance must be >= 1")
+    after = _get(term, "self_collision_after_frames")
+    if not (_finite(after) and after >= 0):
+        problems.append(f"{key}.termination.self_collision_after_frames must be >= 0")
+    tilt = _get(term, "max_tilt", None)
+    if tilt is not None and not (_finite(tilt) and 0 < tilt <= math.pi):
+        problems.append(f"{key}.termination.max_tilt={tilt!r} must be in (0, pi] rad, or null: never")
+    rand = _get(env, "randomization")
+    problems += _interval_problem(_get(rand, "initial_phase"), f"{key}.randomization.initial_phase", 0, 1,
+                                  "fractions of the gait cycle")
+    for name in ("joint_offset", "joint_velocity", "push_force"):
+        value = _get(rand, name, None)
+        if value is not None and not (_finite(value) and value >= 0):
+            problems.append(f"{key}.randomization.{name} must be >= 0 (got {value!r}); 0: off")
+    duration = _get(rand, "push_duration", None)
+    if duration is not None and not (_finite(duration) and duration > 0):
+        problems.append(f"{key}.randomization.push_duration must be > 0 s (got {duration!r})")
+    interval = _get(rand, "push_interval", None)
+    if interval is not None:
+        problems += _interval_problem(interval, f"{key}.randomization.push_interval", 0, None, "seconds")
+    physics, control = _get(env, "physics_timestep", None), _get(env, "control_timestep", None)
+    if _finite(physics) and _finite(control) and 0 < control < physics:
+        problems.append(f"{key}.control_timestep ({control}) must be >= physics_timestep ({physics})")
+    return problems
+
+
+# -- the whole config -------------------------------------------------------------------------
+
+
+def _leaves(value: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for f in dataclasses.fields(value):
+            yield from _leaves(getattr(value, f.name), f"{prefix}.{f.name}" if prefix else f.name)
+        for name, extra in vars(value).items():  # keys added with + (refused by unknown_keys)
+            if name not in {f.name for f in dataclasses.fields(value)}:
+                yield from _leaves(extra, f"{prefix}.{name}" if prefix else name)
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            yield from _leaves(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            yield from _leaves(v, f"{prefix}[{i}]")
+    else:
+        yield prefix, value
+
+
+def _as_plain(cfg: Any) -> Any:
+    """A Config dataclass as it is; a DictConfig as plain containers (MISSING stays '???')."""
+    try:
+        from omegaconf import DictConfig, OmegaConf
+    except ImportError:  # pragma: no cover
+        return cfg
+    if isinstance(cfg, DictConfig):
+        return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
+    return cfg
+
+
+def _duration(seconds: float) -> str:
+    for unit, size in (("years", 365.25 * 86400), ("days", 86400), ("hours", 3600)):
+        if seconds >= size:
+            return f"{seconds / size:,.0f} {unit}"
+    return f"{seconds / 60:,.0f} minutes"
+
+
+def device_problems(device: Any) -> list[str]:
+    """device: cpu, cuda, cuda:N (a GPU torch can use), or mps where it is available."""
+    import re
+
+    if not isinstance(device, str) or not re.fullmatch(r"cpu|cuda(:\d+)?|mps", device):
+        return [f"device={device!r} is not a device: use cpu, cuda or cuda:N (an NVIDIA GPU), or mps"]
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            return [f"device={device} but torch sees no CUDA GPU on this machine (torch "
+                    f"{torch.__version__}, CUDA build {torch.version.cuda or 'none'}): use device=cpu, "
+                    "or run where a GPU is visible (CUDA_VISIBLE_DEVICES)"]
+        index = int(device.split(":")[1]) if ":" in device else 0
+        if index >= torch.cuda.device_count():
+            return [f"device={device} but this machine has {torch.cuda.device_count()} CUDA GPU(s): use "
+                    f"cuda:0 to cuda:{torch.cuda.device_count() - 1}"]
+    if device == "mps":
+        import torch
+
+        if not (getattr(torch.backends, "mps", None) and torch.backends.mps.is_available()):
+            return ["device=mps but MPS is not available on this machine: use device=cpu"]
+    return []
+
+
+def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
+    """Every out-of-range value of `cfg` (a footsteps Config, a DictConfig or a dict of one), as
+    sentences. `fps`: the frames per second measured for this run, for the ETA of a too-long run."""
+    cfg = _as_plain(cfg)
     problems = []
 
     def missing(key: str) -> bool:
         try:
-            _select(cfg, key)
-            return False
-        except (AttributeError, KeyError):
+            value = _select(cfg, key)
+            return value == "???"
+        except (AttributeError, KeyError, TypeError):
             return True
 
-    for key, (ok, valid) in _RANGES.items():
-        if missing(key):
+    def get(key: str, default: Any = None) -> Any:
+        return default if missing(key) else _select(cfg, key)
+
+    non_finite = [k for k, v in _leaves(cfg)
+                  if isinstance(v, float) and not math.isfinite(v) and not _inf_allowed(k, v)]
+    problems += [f"{k}={_select_leaf(cfg, k)!r} is not a finite number" for k in non_finite]
+    bad_keys = set(non_finite)
+
+    algo_name = get("algo.name", "ppo")
+    if algo_name not in ALGOS:
+        problems.append(f"algo.name={algo_name!r} is not one of {list(ALGOS)}")
+    ranges = dict(_RANGES)
+    ranges.update(_PPO_RANGES if algo_name == "ppo" else _SAC_RANGES if algo_name == "sac" else {})
+    for key, (ok, valid) in ranges.items():
+        if missing(key) or key in bad_keys:
             continue
         value = _select(cfg, key)
         if not ok(value):
             problems.append(f"{key}={value!r} is out of range: it must be {valid}")
 
-    target_kl = _select(cfg, "algo.target_kl")
-    if target_kl is not None and not _POSITIVE[0](target_kl):
-        problems.append(f"algo.target_kl={target_kl!r} is out of range: it must be > 0, or null to "
-                        "train every epoch")
+    total = get("algo.total_frames")
+    if _POSITIVE_INT[0](total) and total > MAX_TOTAL_FRAMES:
+        speed = fps if _finite(fps) and fps > 0 else REFERENCE_FPS
+        measured = "the speed measured in this run folder" if speed is fps else "a typical CPU run's speed"
+        problems.append(f"algo.total_frames={total:g} is above the bound of {MAX_TOTAL_FRAMES:g}: at "
+                        f"{speed:,.0f} frames/s ({measured}) it would take {_duration(total / speed)}; "
+                        "give a number of frames the run can reach")
 
-    sizes = list(_select(cfg, "algo.hidden_sizes"))
-    if not sizes or not all(_POSITIVE_INT[0](s) for s in sizes):
-        problems.append(f"algo.hidden_sizes={sizes!r} is out of range: it must be a non-empty list "
-                        "of layer widths, each an integer >= 1")
+    if algo_name == "ppo":
+        target_kl = get("algo.target_kl")
+        if target_kl is not None and not _POSITIVE[0](target_kl):
+            problems.append(f"algo.target_kl={target_kl!r} is out of range: it must be > 0, or null to "
+                            "train every epoch")
+        if not missing("algo.lr_schedule") and get("algo.lr_schedule") not in LR_SCHEDULES:
+            problems.append(f"algo.lr_schedule={get('algo.lr_schedule')!r} is not one of {list(LR_SCHEDULES)}")
+    elif algo_name == "sac":
+        problems += _sac_problems(get)
 
-    if _select(cfg, "algo.lr_schedule") not in LR_SCHEDULES:
-        problems.append(f"algo.lr_schedule={_select(cfg, 'algo.lr_schedule')!r} is not one of "
-                        f"{list(LR_SCHEDULES)}")
+    sizes = get("algo.hidden_sizes")
+    if sizes is not None:
+        sizes = list(sizes)
+        if not sizes or not all(_POSITIVE_INT[0](s) for s in sizes):
+            problems.append(f"algo.hidden_sizes={sizes!r} is out of range: it must be a non-empty list "
+                            "of layer widths, each an integer >= 1")
 
     from footsteps.envs.factory import ACTION_OFFSETS
 
-    if not missing("arch.action_offset") and _select(cfg, "arch.action_offset") not in ACTION_OFFSETS:
-        problems.append(f"arch.action_offset={_select(cfg, 'arch.action_offset')!r} is not one of "
+    if not missing("arch.action_offset") and get("arch.action_offset") not in ACTION_OFFSETS:
+        problems.append(f"arch.action_offset={get('arch.action_offset')!r} is not one of "
                         f"{list(ACTION_OFFSETS)}")
+    try:
+        from footsteps.envs.transforms import ACTION_MAPS
+    except ImportError:  # pragma: no cover - before arch.action_map
+        ACTION_MAPS = None
+    if ACTION_MAPS is not None and not missing("arch.action_map") and get("arch.action_map") not in ACTION_MAPS:
+        problems.append(f"arch.action_map={get('arch.action_map')!r} is not one of {list(ACTION_MAPS)}")
+    if not missing("arch.name") and get("arch.name") not in ARCHS:
+        problems.append(f"arch.name={get('arch.name')!r} is not one of {list(ARCHS)}")
 
     from footsteps.learners.ppo.models import ACTIVATIONS
 
-    activation = _select(cfg, "algo.activation")
-    if activation not in ACTIVATIONS:
+    activation = get("algo.activation")
+    if activation is not None and activation not in ACTIVATIONS:
         problems.append(f"algo.activation={activation!r} is not one of {sorted(ACTIVATIONS)}")
 
     from footsteps.sim.model import WALKER_OBSERVABLES
 
     valid_keys = [*WALKER_OBSERVABLES, "clock", "footsteps"]
-    keys = list(_select(cfg, "env.observation_keys"))
-    unknown = [k for k in keys if k not in valid_keys]
-    if unknown or not keys or len(set(keys)) != len(keys):
-        what = (f"has unknown keys {unknown}" if unknown else
-                "is empty" if not keys else "repeats a key")
-        problems.append(f"env.observation_keys={keys!r} {what}: choose from {valid_keys}")
+    keys = get("env.observation_keys")
+    if keys is not None:
+        keys = list(keys)
+        unknown = [k for k in keys if k not in valid_keys]
+        if unknown or not keys or len(set(keys)) != len(keys):
+            what = (f"has unknown keys {unknown}" if unknown else
+                    "is empty" if not keys else "repeats a key")
+            problems.append(f"env.observation_keys={keys!r} {what}: choose from {valid_keys}")
+
+    for key, valid in (("collector.backend", COLLECTOR_BACKENDS), ("logger.backend", LOGGER_BACKENDS)):
+        if not missing(key) and get(key) not in valid:
+            problems.append(f"{key}={get(key)!r} is not one of {list(valid)}")
+    if not missing("logger.video_mode"):
+        from footsteps.evaluation.schema import EVAL_MODES
+
+        if get("logger.video_mode") not in EVAL_MODES:
+            problems.append(f"logger.video_mode={get('logger.video_mode')!r} is not one of "
+                            f"{list(EVAL_MODES)} (the evaluation's walking modes)")
+    if not missing("resume") and not any(get("resume") is v or get("resume") == v and type(get("resume")) is type(v)
+                                         for v in RESUME_VALUES):
+        problems.append(f"resume={get('resume')!r} is not one of true, false, force")
+    if not missing("device"):
+        problems += device_problems(get("device"))
+
+    for key, section in (("env", env_problems), ("task.planner", planner_problems), ("task.phase", phase_problems),
+                         ("task.targets", target_problems), ("task.curriculum", stairs_problems),
+                         ("task.mode_curriculum", mode_curriculum_problems),
+                         ("task.balance_assist", balance_assist_problems)):
+        if missing(key):
+            continue
+        try:
+            found = section(_select(cfg, key), key)
+        except (AttributeError, KeyError, TypeError):
+            continue  # a part left MISSING: Hydra names it
+        problems += [p for p in found if p not in problems and not any(p.startswith(b) for b in bad_keys)]
+
+    terms = get("reward.terms") or {}
+    for name, term in dict(terms).items():
+        ramp = _get(term, "ramp_frames", None)
+        if ramp is not None and not _NON_NEGATIVE_INT[0](ramp):
+            problems.append(f"reward.terms.{name}.ramp_frames={ramp!r} is out of range: it must be an integer >= 0")
 
     if (not missing("task.balance_assist.schedule") and not missing("collector.backend")
-            and _select(cfg, "task.balance_assist.schedule") == "success"
-            and _select(cfg, "collector.backend") != "direct"):
+            and get("task.balance_assist.schedule") == "success"
+            and get("collector.backend") != "direct"):
         problems.append("task.balance_assist.schedule=success needs collector=direct: the trainer "
                         "sets the assist's scale on its own env, which worker envs do not see; use "
                         "schedule=frames with worker collectors")
 
-    fpb, mb = _select(cfg, "algo.frames_per_batch"), _select(cfg, "algo.minibatch_size")
-    envs, total = _select(cfg, "env.num_envs"), _select(cfg, "algo.total_frames")
+    fpb, envs = get("algo.frames_per_batch"), get("env.num_envs")
     if _POSITIVE_INT[0](fpb) and _POSITIVE_INT[0](envs) and fpb % envs:
         problems.append(f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={envs} so "
                         "every env contributes whole time steps")
+    mb = get("algo.minibatch_size") if algo_name == "ppo" else None
     if _POSITIVE_INT[0](fpb) and _POSITIVE_INT[0](mb) and (mb > fpb or fpb % mb):
         problems.append(f"algo.minibatch_size={mb} must divide algo.frames_per_batch={fpb}")
     if _POSITIVE_INT[0](fpb) and _POSITIVE_INT[0](total) and total < fpb:
         problems.append(f"algo.total_frames={total} must be at least algo.frames_per_batch={fpb}")
+    problems += _action_option_problems(get)
     return problems
 
 
-def check_config(cfg: Any) -> None:
+def _action_option_problems(get: Callable[..., Any]) -> list[str]:
+    """arch.action_map, and reward terms on the policy's mean action (issue 18 items 3, 4)."""
+    from footsteps.envs.transforms import ACTION_MAPS
+
+    problems = []
+    action_map = get("arch.action_map")
+    if action_map is not None and action_map not in ACTION_MAPS:
+        problems.append(f"arch.action_map={action_map!r} is not one of {list(ACTION_MAPS)}")
+    for name, term in dict(get("reward.terms") or {}).items():
+        mean = dict(_get(term, "params", None) or {}).get("mean_action", False)
+        if mean not in (True, False):
+            problems.append(f"reward.terms.{name}.params.mean_action={mean!r} must be true or false")
+        elif mean and get("decoder.name") is not None:
+            problems.append(f"reward.terms.{name}.params.mean_action=true needs arch=simple: a "
+                            "decoder arch's mean action is a latent, not joint targets")
+    return problems
+
+
+def _select_leaf(cfg: Any, key: str) -> Any:
+    for k, v in _leaves(cfg):
+        if k == key:
+            return v
+    return None
+
+
+def _sac_problems(get: Callable[..., Any]) -> list[str]:
+    problems = []
+    variant, critic = get("algo.variant"), get("algo.critic_type")
+    if variant is not None and variant not in SAC_VARIANTS:
+        problems.append(f"algo.variant={variant!r} is not one of {list(SAC_VARIANTS)}")
+    if critic is not None and critic not in SAC_CRITIC_TYPES:
+        problems.append(f"algo.critic_type={critic!r} is not one of {list(SAC_CRITIC_TYPES)}")
+    if variant == "crossq" and critic in SAC_CRITIC_TYPES and critic != "batchrenorm":
+        problems.append(f"algo.variant=crossq needs algo.critic_type=batchrenorm (got {critic!r}): CrossQ has "
+                        "no target critics and relies on batch renormalization")
+    batch, buffer = get("algo.batch_size"), get("algo.buffer_size")
+    if _POSITIVE_INT[0](batch) and _POSITIVE_INT[0](buffer) and buffer < batch:
+        problems.append(f"algo.buffer_size={buffer} must be at least algo.batch_size={batch}")
+    entropy = get("algo.target_entropy")
+    if entropy is not None and entropy != "auto" and not _finite(entropy):
+        problems.append(f"algo.target_entropy={entropy!r} must be auto (-action_dim) or a finite number")
+    clip = get("algo.max_grad_norm")
+    if clip is not None and not _POSITIVE[0](clip):
+        problems.append(f"algo.max_grad_norm={clip!r} is out of range: it must be > 0, or null: no clipping")
+    sizes = get("algo.critic_hidden_sizes")
+    if sizes is not None and (not list(sizes) or not all(_POSITIVE_INT[0](s) for s in sizes)):
+        problems.append(f"algo.critic_hidden_sizes={list(sizes)!r} must be a non-empty list of layer widths, "
+                        "each an integer >= 1")
+    return problems
+
+
+def check_config(cfg: Any, fps: float | None = None) -> None:
     """Raise ConfigError listing every problem of `cfg`, or return."""
-    problems = config_problems(cfg)
+    problems = config_problems(cfg, fps)
     if problems:  # one line: it is also the error a sweep's status.json and summary show
         raise ConfigError("invalid config: " + "; ".join(problems))

@@ -9,7 +9,12 @@ DIR/summary.csv and DIR/summary.md and printed. It runs by itself at the end of 
 
 Options: --metrics a,b,c (the metric columns, default a few headline ones; "all" for every
 numeric column of metrics.csv), --out FOLDER (default DIR), --quiet, --check (exit 1 unless every
-job is done: for scripts). A multirun in which a job failed exits with status 1 after the summary.
+job is done, and there is at least one: for scripts). A multirun in which a job failed exits with
+status 1 after the summary.
+
+The job folders' files are read as untrusted: a malformed status.json or metrics.csv row is
+left out (the row says "unknown"), and a summary.csv cell that would start a spreadsheet formula
+(a metric named =HYPERLINK(...), say) is escaped.
 """
 
 from __future__ import annotations
@@ -32,6 +37,9 @@ from footsteps.run_folder import (
     metrics_file,
     run_dir_of_checkpoint,
 )
+from footsteps.safe_files import read_csv_table, spreadsheet_safe
+
+MAX_STATUS_BYTES = 4_000_000
 
 log = logging.getLogger(__name__)
 
@@ -65,49 +73,77 @@ def last_metrics(path: Path) -> dict[str, float]:
     if not path.exists():
         return {}
     last: dict[str, float] = {}
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            for key, value in row.items():
-                if key is None or value in (None, ""):
-                    continue
-                try:
-                    last[key] = float(value)
-                except ValueError:
-                    pass
+    try:
+        rows = read_csv_table(path)[1]  # complete rows only: torn or overlong lines are left out
+    except OSError:
+        return {}
+    for row in rows:
+        for key, value in row.items():
+            if value in (None, ""):
+                continue
+            try:
+                last[key] = float(value)
+            except ValueError:
+                pass
     return last
 
 
+def read_job_status(job: Path) -> dict:
+    """A job's status.json as a dict; {} when missing, unreadable, or not an object."""
+    try:
+        with open(job / STATUS_FILE, "rb") as f:
+            data = f.read(MAX_STATUS_BYTES + 1)
+        status = json.loads(data) if len(data) <= MAX_STATUS_BYTES else {}
+    except (OSError, ValueError):
+        return {}
+    return status if isinstance(status, dict) else {}
+
+
+def _whole(value: Any) -> int | str:
+    """A count for the table: a whole number >= 0, else blank."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return ""
+    if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+        return ""
+    return int(value) if value >= 0 else ""
+
+
 def _overrides(job: Path, status: dict) -> str:
-    overrides = (status.get("job") or {}).get("overrides")
+    job_info = status.get("job") if isinstance(status.get("job"), dict) else {}
+    overrides = job_info.get("overrides")
+    if not (isinstance(overrides, list) and all(isinstance(o, str) for o in overrides)):
+        overrides = None
     hydra_file = job / ".hydra" / "overrides.yaml"
-    if not overrides and hydra_file.exists():
-        overrides = [
-            line[2:].strip() for line in hydra_file.read_text().splitlines() if line.startswith("- ")
-        ]
+    if not overrides and hydra_file.is_file():
+        try:
+            with open(hydra_file, errors="replace") as f:
+                text = f.read(1_000_000)
+        except OSError:
+            text = ""
+        overrides = [line[2:].strip() for line in text.splitlines() if line.startswith("- ")]
     return " ".join(overrides or [])
 
 
 def job_row(job: Path, sweep_dir: Path, metrics: Iterable[str] | None) -> dict[str, Any]:
-    try:
-        status = json.loads((job / STATUS_FILE).read_text())
-    except (OSError, ValueError):
-        status = {}
+    status = read_job_status(job)
     values = last_metrics(metrics_file(job))
-    frames = status.get("frames", values.get("step"))
+    frames = _whole(status.get("frames", values.get("step")))
+    state = status.get("state")
     row: dict[str, Any] = {
         "job": str(job.relative_to(sweep_dir)) if job != sweep_dir else ".",
         "overrides": _overrides(job, status),
-        "state": status.get("state", "unknown"),
-        "frames": int(frames) if frames is not None else "",
-        "total_frames": status.get("total_frames", ""),
-        "attempts": status.get("attempts", ""),
+        "state": state if state in ("running", "done", "stopped", "failed") else "unknown",
+        "frames": frames,
+        "total_frames": _whole(status.get("total_frames")),
+        "attempts": _whole(status.get("attempts")),
     }
     keys = sorted(k for k in values if k != "step") if metrics is None else list(metrics)
+    saved = status.get("metrics") if isinstance(status.get("metrics"), dict) else {}
     for key in keys:
-        value = values.get(key, (status.get("metrics") or {}).get(key))
-        row[key] = value if value is not None else ""
+        value = values.get(key, saved.get(key))
+        row[key] = value if isinstance(value, (int, float)) and not isinstance(value, bool) else ""
     error = status.get("error") if row["state"] == "failed" else None
-    row["error"] = (error or "").splitlines()[0][:200] if error else ""
+    row["error"] = error.splitlines()[0][:200] if isinstance(error, str) and error.strip() else ""
     return row
 
 
@@ -123,9 +159,9 @@ def summarize(sweep_dir: str | Path, metrics: Iterable[str] | None = DEFAULT_MET
     for row in rows:
         columns += [k for k in row if k not in columns]
     with open(out_dir / "summary.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, columns)
-        writer.writeheader()
-        writer.writerows(rows)
+        writer = csv.writer(f)  # every cell through spreadsheet_safe: headers come from the jobs' files
+        writer.writerow([spreadsheet_safe(c) for c in columns])
+        writer.writerows([spreadsheet_safe(row.get(c, "")) for c in columns] for row in rows)
     (out_dir / "summary.md").write_text(markdown(rows, columns))
     return rows
 
@@ -168,6 +204,10 @@ def main(argv: list[str] | None = None) -> int:
     if not args.quiet:
         print((args.out or args.sweep_dir) / "summary.md")
         print(markdown(rows))
+    if args.check and not rows:
+        print(f"--check: no jobs under {args.sweep_dir} (no folder holds a {STATUS_FILE}, {METRICS_FILE} or "
+              f"{CHECKPOINT_FILE}): is it the sweep's folder (hydra.sweep.dir)?", file=sys.stderr)
+        return 1
     if args.check and any(row["state"] != "done" for row in rows):
         return 1
     return 0

@@ -27,8 +27,12 @@ register_resolver()
 
 def run_training(cfg: Config, run_dir: Path) -> dict:
     """Train per `cfg` in `run_dir`; returns the final metrics. Importable for tests/sweeps."""
+    from footsteps.config_checks import check_config
+    from footsteps.run_folder import claim_run_folder
     from footsteps.training.loop import Trainer
 
+    check_config(cfg)  # before the folder is made
+    claim_run_folder(run_dir, cfg.resume)  # ours, or refused before anything is written there
     trainer = Trainer(cfg, run_dir)
     try:
         with StopRequest() as stop:

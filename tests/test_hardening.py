@@ -461,7 +461,7 @@ def test_full_disk_is_named_and_keeps_the_previous_checkpoint(tmp_path):
     message = str(err.value)
     assert "the disk is full" in message and str(path.parent) in message
     assert f"the previous checkpoint {path} is intact" in message
-    assert load_checkpoint(path)["frames"] == 256
+    assert load_checkpoint(path, validate=False)["frames"] == 256  # a partial state: only the writer is tested
     assert not tmp.exists()
 
 

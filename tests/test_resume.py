@@ -253,12 +253,12 @@ def test_failed_save_keeps_the_old_checkpoint(tmp_path, monkeypatch, failure):
     monkeypatch.undo()
     assert path.read_bytes() == before
     assert sorted(p.name for p in path.parent.iterdir()) == ["checkpoint.pt"], "temp file left behind"
-    assert load_checkpoint(path)["frames"] == 256
+    assert load_checkpoint(path, validate=False)["frames"] == 256  # a partial state: only the writer is tested
 
 
 def test_save_replaces_atomically(tmp_path):
     path = tmp_path / "checkpoints" / "checkpoint.pt"
     save_checkpoint(path, {"frames": 1})
     save_checkpoint(path, {"frames": 2})
-    assert load_checkpoint(path)["frames"] == 2
+    assert load_checkpoint(path, validate=False)["frames"] == 2
     assert sorted(p.name for p in path.parent.iterdir()) == ["checkpoint.pt"]

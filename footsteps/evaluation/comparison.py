@@ -15,6 +15,7 @@ from __future__ import annotations
 import copy
 import json
 import logging
+import os
 from collections import defaultdict
 from pathlib import Path
 
@@ -39,21 +40,48 @@ SUCCESS_METRICS = ("plan_fraction", "fall_rate", "footsteps_reached", "episode_l
                    "touchdown_distance", "reward")
 
 
-def _metrics_for(path: str | Path, cfg) -> dict:
+MAX_METRICS_BYTES = 20_000_000
+
+
+def _read_eval_metrics(metrics_file: Path) -> dict | None:
+    """A run's eval/metrics.json when it is a complete evaluation, else None (with the reason)."""
+    try:
+        with open(metrics_file, "rb") as f:
+            data = f.read(MAX_METRICS_BYTES + 1)
+        if len(data) > MAX_METRICS_BYTES:
+            raise ValueError(f"larger than {MAX_METRICS_BYTES} bytes")
+        metrics = json.loads(data)
+    except (OSError, ValueError) as err:
+        log.warning("%s is unreadable (%s); evaluating again", metrics_file, err)
+        return None
+    if not (isinstance(metrics, dict) and isinstance(metrics.get("modes"), dict)
+            and isinstance(metrics.get("table_8_1"), dict) and isinstance(metrics.get("arch"), str)
+            and all(isinstance(v, dict) for v in metrics["modes"].values())
+            and isinstance(metrics.get("settings", {}), dict) and isinstance(metrics.get("plots", {}), dict)):
+        log.warning("%s is incomplete or not an evaluation; evaluating again", metrics_file)
+        return None
+    return metrics
+
+
+def _metrics_for(path: str | Path, cfg) -> tuple[Path, dict]:
+    """(the run folder, its evaluation). The folder is where the evaluation was found: the
+    evaluation's own `run` field is never followed (it could point at any other run)."""
     files = locate_run(path)
     metrics_file = run_folder.eval_dir(files.run_dir) / EVAL_METRICS_FILE
     if metrics_file.is_file() and not cfg.reevaluate:
-        metrics = json.loads(metrics_file.read_text())
-        if "modes" in metrics and "table_8_1" in metrics:
+        metrics = _read_eval_metrics(metrics_file)
+        if metrics is not None:
             log.info("%s: using %s", files.run_dir, metrics_file)
-            return metrics
-        log.warning("%s is incomplete; evaluating again", metrics_file)
+            if metrics.get("run") not in (None, str(files.run_dir)):
+                log.warning("%s names another run (%s); it is %s's evaluation, as the folder says",
+                            metrics_file, metrics.get("run"), files.run_dir)
+            return files.run_dir, {**metrics, "run": str(files.run_dir)}
     from footsteps.evaluation.pipeline import evaluate_run
 
     ecfg = copy.deepcopy(cfg.evaluate)
     ecfg.run, ecfg.out_dir = str(files.run_dir if files.config_file else files.checkpoint), None
     log.info("%s: no evaluation yet; evaluating", files.run_dir)
-    return evaluate_run(ecfg)
+    return files.run_dir, evaluate_run(ecfg)
 
 
 def _labels(entries: list[dict]) -> None:
@@ -135,9 +163,12 @@ def compare_runs(cfg) -> dict:
 
     entries = []
     for p in paths:
-        m = _metrics_for(p, cfg)
-        entries.append({"run": m["run"], "arch": m["arch"], "seed": m.get("train_seed", 0),
-                        "frames": m.get("frames"), "metrics": m})
+        run_dir, m = _metrics_for(p, cfg)
+        seed, frames = m.get("train_seed", 0), m.get("frames")
+        entries.append({"run": str(run_dir), "arch": m["arch"],
+                        "seed": seed if isinstance(seed, int) and not isinstance(seed, bool) else 0,
+                        "frames": frames if isinstance(frames, int) and not isinstance(frames, bool) else None,
+                        "metrics": m})
     _labels(entries)
     _warn_on_mixed_settings(entries)
     archs = sorted({e["arch"] for e in entries},
@@ -239,19 +270,46 @@ def compare_runs(cfg) -> dict:
 
 
 def _per_run_figures(entries: list[dict], out: Path) -> str:
-    """Each run's own foot speed, force and phase figures, from its <run>/eval/plots."""
+    """Each run's own foot speed, force and phase figures, from its <run>/eval/plots.
+
+    The paths come from the run's metrics.json: each must resolve (links included) to a PNG
+    inside the run's own folder, or it is left out with a warning, so a report meant to be
+    shared never embeds a file from elsewhere."""
+    from footsteps.safe_files import UnsafeFileError, confined_path
+
     parts = []
     for e in entries:
         eval_dir = run_folder.eval_dir(e["run"])
-        figs = [(eval_dir / e["metrics"].get("plots", {}).get(k, ""), caption)
-                for k, caption in (("fig8_3a_foot_speeds", "foot speeds"),
-                                   ("fig8_3b_foot_forces", "foot contact forces"),
-                                   ("fig8_4_foot_phases", "foot phases"))]
-        figs = [(p, c) for p, c in figs if p.is_file()]
+        figs = []
+        for k, caption in (("fig8_3a_foot_speeds", "foot speeds"), ("fig8_3b_foot_forces", "foot contact forces"),
+                           ("fig8_4_foot_phases", "foot phases")):
+            rel = e["metrics"].get("plots", {}).get(k)
+            if rel is None:
+                continue
+            try:
+                p = confined_path(e["run"], os.path.join(run_folder.EVAL_DIR, rel) if isinstance(rel, str) else rel,
+                                  f"{eval_dir / 'metrics.json'} plots.{k}")
+            except UnsafeFileError as err:
+                log.warning("left out of the report: %s", err)
+                continue
+            if not p.is_file():
+                continue
+            if p.suffix.lower() != ".png" or not _is_png(p):
+                log.warning("left out of the report: %s is not a PNG image", p)
+                continue
+            figs.append((p, caption))
         if figs:
             parts.append(f"<h3>{report.esc(e['label'])}</h3>"
                          + "".join(report.figure(p, out, f"{e['label']}: {c}.") for p, c in figs))
     return "".join(parts) or '<p class="note">(no per-run figures found in the runs\' eval folders)</p>'
+
+
+def _is_png(path: Path) -> bool:
+    try:
+        with open(path, "rb") as f:
+            return f.read(8) == b"\x89PNG\r\n\x1a\n"
+    except OSError:
+        return False
 
 
 def _plot_success(arch_rows: list[dict], archs: list[str], modes: list[str], path) -> Path:

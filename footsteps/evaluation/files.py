@@ -1,4 +1,5 @@
-"""Writing metrics.json and CSV files: NaN/inf become null/empty, keys keep their order."""
+"""Writing metrics.json and CSV files: NaN/inf become null/empty, keys keep their order, and a
+CSV cell never starts a spreadsheet formula (names come from run folders: footsteps.safe_files)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import csv
 import json
 import math
 from pathlib import Path
+
+from footsteps.safe_files import spreadsheet_safe
 
 
 def clean(value):
@@ -38,7 +41,8 @@ def write_csv(path: str | Path, rows: list[dict]) -> Path:
         columns += [c for c in row if c not in columns]
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, columns)
-        writer.writeheader()
+        writer.writerow({c: spreadsheet_safe(c) for c in columns})
         for row in rows:
-            writer.writerow({c: "" if clean(row.get(c)) is None else clean(row.get(c)) for c in columns})
+            writer.writerow({c: "" if clean(row.get(c)) is None else spreadsheet_safe(clean(row.get(c)))
+                             for c in columns})
     return path

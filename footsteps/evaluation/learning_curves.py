@@ -7,11 +7,15 @@ per column.
 
 from __future__ import annotations
 
-import csv
+import logging
 import math
 from pathlib import Path
 
 import numpy as np
+
+from footsteps.safe_files import read_csv_table
+
+log = logging.getLogger("footsteps.evaluate")
 
 # column -> axis label
 CURVES = {
@@ -29,11 +33,12 @@ def read_curves(path: str | Path, columns=tuple(CURVES)) -> dict[str, tuple[np.n
     path = Path(path)
     if not path.is_file():
         return {}
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
+    header, rows, problems = read_csv_table(path)  # complete rows only: a damaged line is left out
+    if problems:
+        log.warning("%s: left out damaged lines: %s", path, "; ".join(problems[:3]))
     curves = {}
     for column in columns:
-        if rows and column not in rows[0]:
+        if column not in header:
             continue
         steps, values = [], []
         for row in rows:

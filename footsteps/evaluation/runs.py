@@ -60,6 +60,21 @@ def locate_run(path: str | Path) -> RunFiles:
     return RunFiles(p, run_folder.checkpoint_file(p), run_folder.config_file(p))
 
 
+def refuse_interpolations(config: dict, source: str | Path) -> None:
+    """A saved config is resolved: a `${...}` in it (an interpolation or resolver, which could
+    expand without bound or read the environment) means it was altered; refused."""
+    stack = [("", config)]
+    while stack:
+        prefix, value = stack.pop()
+        if isinstance(value, dict):
+            stack += [(f"{prefix}.{k}" if prefix else str(k), v) for k, v in value.items()]
+        elif isinstance(value, (list, tuple)):
+            stack += [(f"{prefix}[{i}]", v) for i, v in enumerate(value)]
+        elif isinstance(value, str) and "${" in value:
+            raise RunError(f"{source}: {prefix}={value[:80]!r} is an interpolation; a saved footsteps "
+                           "config is resolved and holds none, so this file was altered: refusing it")
+
+
 def config_from_dict(config: dict, source: str | Path):
     """The typed footsteps Config of a saved (resolved) config dict."""
     from omegaconf import OmegaConf
@@ -120,8 +135,6 @@ class LoadedRun:
 def load_run(path: str | Path, decoder_checkpoint: str | None = None) -> LoadedRun:
     """Locate, read and cross-check a run: config and checkpoint must be of one architecture."""
     files = locate_run(path)  # before the heavy imports: bad paths fail fast
-    from omegaconf import OmegaConf
-
     from footsteps.training.checkpoint import load_checkpoint
 
     try:
@@ -132,13 +145,19 @@ def load_run(path: str | Path, decoder_checkpoint: str | None = None) -> LoadedR
         if key not in state:
             raise RunError(f"{files.checkpoint} has no '{key}' entry: not a footsteps training checkpoint")
     if files.config_file is not None:
-        config_dict = OmegaConf.to_container(OmegaConf.load(files.config_file), resolve=True)
+        from footsteps.safe_files import UnsafeFileError, load_yaml_bounded
+
+        try:  # no aliases, a size limit: a hostile config.yaml fails at once
+            config_dict = load_yaml_bounded(files.config_file, "run config")
+        except (UnsafeFileError, FileNotFoundError) as err:
+            raise RunError(str(err)) from None
         source = files.config_file
     else:
         config_dict = copy.deepcopy(state["config"])
         source = f"{files.checkpoint} (embedded config)"
     if not isinstance(config_dict, dict):
         raise RunError(f"{source} is not a footsteps config (a mapping)")
+    refuse_interpolations(config_dict, source)
     config_arch = (config_dict.get("arch") or {}).get("name")
     ckpt_arch = state.get("arch") or (state["config"].get("arch") or {}).get("name")
     if config_arch != ckpt_arch:

@@ -39,26 +39,10 @@ class BalanceAssist:
     step: float = 0.05  # success: how much each success lowers it
     min_episodes: int = 32  # success: ended episodes the mean is taken over
 
-    def __post_init__(self):
-        if self.schedule not in SCHEDULES:
-            raise ValueError(
-                f"task.balance_assist.schedule must be one of {', '.join(SCHEDULES)} (got {self.schedule!r})"
-            )
-        if not (0 < self.step <= 1 and self.success_length > 0 and self.min_episodes >= 1):
-            raise ValueError(
-                f"task.balance_assist needs 0 < step <= 1, success_length > 0 and min_episodes >= 1 "
-                f"(got {self.step}, {self.success_length}, {self.min_episodes})"
-            )
-        if self.stiffness < 0 or self.damping < 0:
-            raise ValueError(
-                f"task.balance_assist.stiffness and damping must be >= 0 (got {self.stiffness}, "
-                f"{self.damping}); 0 turns the assist off"
-            )
-        if self.hold_frames > self.end_frames:
-            raise ValueError(
-                f"task.balance_assist.hold_frames ({self.hold_frames:g}) must be <= end_frames "
-                f"({self.end_frames:g}): full strength until hold_frames, zero from end_frames"
-            )
+    def __post_init__(self):  # the checks live in footsteps.config_checks, with every other
+        from footsteps.config_checks import balance_assist_problems, raise_problems
+
+        raise_problems(balance_assist_problems(self))
 
     @property
     def enabled(self) -> bool:

@@ -17,13 +17,10 @@ class StairsCurriculum:
     end_frames: float = 80e6
     max_height: float = 0.1
 
-    def __post_init__(self):
-        if self.start_frames > self.end_frames:
-            raise ValueError(f"StairsCurriculum.start_frames ({self.start_frames}) must be <= "
-                             f"end_frames ({self.end_frames}); swap them")
-        if self.max_height < 0:
-            raise ValueError(f"StairsCurriculum.max_height must be >= 0 m (got "
-                             f"{self.max_height}); the sign is sampled per plan")
+    def __post_init__(self):  # the checks live in footsteps.config_checks, with every other
+        from footsteps.config_checks import raise_problems, stairs_problems
+
+        raise_problems(stairs_problems(self))
 
     def height(self, frames: float) -> float:
         """Unsigned stair height after `frames` environment steps.
@@ -67,10 +64,10 @@ class ModeCurriculum:
     def __post_init__(self):
         from footsteps.task.planner import PlannerConfig
 
+        from footsteps.config_checks import mode_curriculum_problems, raise_problems
+
         stages = [s if isinstance(s, ModeStage) else ModeStage(**s) for s in self.stages]
-        frames = [s.frames for s in stages]
-        if frames != sorted(frames) or len(set(frames)) != len(frames):
-            raise ValueError(f"task.mode_curriculum.stages must have increasing frames (got {frames})")
+        raise_problems(mode_curriculum_problems({"stages": stages}))
         for s in stages:
             s.mode_probs = PlannerConfig(mode_probs=dict(s.mode_probs)).mode_probs  # validated
         self.stages = stages

@@ -30,13 +30,10 @@ class PhaseConfig:
     stance_duration: float = 0.35
     shrink: float = 0.1
 
-    def __post_init__(self):
-        for name in ("swing_duration", "stance_duration"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"PhaseConfig.{name} must be > 0 s (got {getattr(self, name)})")
-        if not 0 < self.shrink < 0.5:
-            raise ValueError(f"PhaseConfig.shrink must be in (0, 0.5) (got {self.shrink}): "
-                             "the two ends of an interval must not meet or touch its neighbours")
+    def __post_init__(self):  # the checks live in footsteps.config_checks, with every other
+        from footsteps.config_checks import phase_problems, raise_problems
+
+        raise_problems(phase_problems(self))
 
 
 def period_steps(cfg: PhaseConfig, control_dt: float) -> int:

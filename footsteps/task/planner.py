@@ -55,36 +55,18 @@ class PlannerConfig:
     def __post_init__(self):
         if self.stair_tread is None:
             self.stair_tread = self.step_length
+        # the checks live in footsteps.config_checks, with every other
+        from footsteps.config_checks import planner_problems, raise_problems
+
+        raise_problems(planner_problems(self))
         self.mode_probs = _normalized_mode_probs(self.mode_probs)
-        for name in ("step_length", "backward_step_length", "lateral_step_length", "step_width",
-                     "curve_step_length", "stair_tread", "stair_width", "platform_length"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"PlannerConfig.{name} must be > 0 (got {getattr(self, name)}); "
-                                 "set a positive length in metres")
-        if self.curve_max_turn < 0:
-            raise ValueError(f"PlannerConfig.curve_max_turn must be >= 0 (got "
-                             f"{self.curve_max_turn}); it is a bound on |turn| in radians")
-        if self.platform_length < self.stair_tread:
-            raise ValueError(f"PlannerConfig.platform_length ({self.platform_length}) must be "
-                             f">= stair_tread ({self.stair_tread}): the platform replaces the "
-                             "first tread")
-        if self.num_steps < 2:
-            raise ValueError(f"PlannerConfig.num_steps must be >= 2 (got {self.num_steps}) so "
-                             "that T2 differs from T1; use a longer plan")
 
 
 def _normalized_mode_probs(mode_probs: dict[str, float]) -> dict[str, float]:
-    unknown = set(mode_probs) - set(MODES)
-    if unknown:
-        raise ValueError(f"PlannerConfig.mode_probs has unknown modes {sorted(unknown)}; "
-                         f"use only {', '.join(MODES)}")
-    if any(p < 0 for p in mode_probs.values()):
-        raise ValueError(f"PlannerConfig.mode_probs must be non-negative (got {mode_probs}); "
-                         "use 0 to disable a mode")
+    from footsteps.config_checks import mode_probs_problems, raise_problems
+
+    raise_problems(mode_probs_problems(mode_probs))
     total = sum(mode_probs.values())
-    if not total > 0:
-        raise ValueError("PlannerConfig.mode_probs sums to 0; give at least one mode a "
-                         "positive probability")
     return {mode: mode_probs.get(mode, 0.0) / total for mode in MODES}
 
 

@@ -24,12 +24,10 @@ class TargetConfig:
     radius: float = 0.2
     dwell_time: float = 0.75
 
-    def __post_init__(self):
-        if not self.radius > 0:
-            raise ValueError(f"TargetConfig.radius must be > 0 m (got {self.radius})")
-        if not self.dwell_time > 0:
-            raise ValueError(f"TargetConfig.dwell_time must be > 0 s (got {self.dwell_time}); "
-                             "a zero dwell would advance targets without any foot on them")
+    def __post_init__(self):  # the checks live in footsteps.config_checks, with every other
+        from footsteps.config_checks import raise_problems, target_problems
+
+        raise_problems(target_problems(self))
 
 
 def seconds_to_steps(seconds: float, control_dt: float) -> int:

@@ -4,6 +4,13 @@ A checkpoint holds only tensors and plain Python values (dicts, lists, tuples, s
 bool, None): the RNG states are stored as such, so it is read with
 `torch.load(weights_only=True)` and a file that references any other class (a planted
 `__reduce__` to `os.system`, say) is refused before anything in it runs.
+
+What it holds is then checked once, for resume and evaluation alike (`check_checkpoint_state`):
+the entries every learner's Trainer writes, with their types, and every tensor anywhere in the
+file finite. A NaN weight is the checkpoint's fault and is named so, before any env step.
+Learner-specific entries live under `learner` (a dict) and are checked generically; loading one
+into a module or optimizer goes through `load_state_checked`, which turns a missing key or a
+shape that does not fit into one CheckpointError naming the file, the entry and the fix.
 """
 
 from __future__ import annotations
@@ -13,8 +20,9 @@ import io
 import os
 import pickle
 import random
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 import torch
@@ -79,7 +87,9 @@ def remove_stale_temporaries(folder: str | Path) -> list[Path]:
     return removed
 
 
-def load_checkpoint(path: str | Path) -> dict[str, Any]:
+def load_checkpoint(path: str | Path, validate: bool = True) -> dict[str, Any]:
+    """Read a run checkpoint safely and check it (check_checkpoint_state); validate=False only
+    reads it (tests of the writer, which save partial states)."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no checkpoint at {path}")
@@ -104,7 +114,156 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
             f"{path} is not a footsteps checkpoint of format {FORMAT_VERSION} "
             f"(found {state.get('format') if isinstance(state, dict) else type(state).__name__})"
         )
+    if validate:
+        check_checkpoint_state(state, path)
     return state
+
+
+_FIX = "resume from an intact copy of the run, or start afresh (resume=false, or another run_dir)"
+
+# The entries every Trainer writes: key -> (test, what it must be)
+_COMMON = {
+    "arch": (lambda v: isinstance(v, str) and bool(v), "a non-empty string (arch.name)"),
+    "policy": (lambda v: isinstance(v, dict) and all(isinstance(k, str) and isinstance(t, torch.Tensor)
+                                                      for k, t in v.items()),
+               "a dict of tensors (the policy's state_dict)"),
+    "frames": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "an integer >= 0"),
+    "updates": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "an integer >= 0"),
+    "rng": (lambda v: isinstance(v, dict) and {"torch", "numpy", "python"} <= set(v)
+            and isinstance(v["torch"], torch.Tensor),
+            "a dict of the torch, numpy and python random states"),
+    "env_rng": (lambda v: isinstance(v, (list, tuple, dict)), "a list of the env's random streams"),
+    "config": (lambda v: isinstance(v, dict) and isinstance(v.get("arch"), dict),
+               "a dict (the run's resolved config)"),
+}
+REQUIRED_KEYS = tuple(_COMMON)
+LEARNER_KEY = "learner"
+
+
+def _show(value: Any) -> str:
+    text = repr(value) if not isinstance(value, torch.Tensor) else f"a tensor of shape {tuple(value.shape)}"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _entry_name(parts: tuple) -> str:
+    return "".join(f"[{p!r}]" if i else str(p) for i, p in enumerate(parts))
+
+
+def _non_finite(value: Any, parts: tuple = ()) -> tuple[tuple, torch.Tensor] | None:
+    """The first tensor (its key path) holding NaN or inf anywhere inside `value`."""
+    if isinstance(value, torch.Tensor):
+        if (value.is_floating_point() or value.is_complex()) and value.numel() and not bool(
+                torch.isfinite(value).all()):
+            return parts, value
+        return None
+    if isinstance(value, dict):
+        items = value.items()
+    elif isinstance(value, (list, tuple)):
+        items = enumerate(value)
+    else:
+        return None
+    for key, item in items:
+        found = _non_finite(item, (*parts, key))
+        if found is not None:
+            return found
+    return None
+
+
+def check_checkpoint_state(state: dict, path: str | Path) -> None:
+    """Raise one CheckpointError naming `path` and the fault, or return: the common entries with
+    their types, `learner` a dict, arch and config agree, every tensor finite."""
+    missing = [k for k in REQUIRED_KEYS if k not in state]
+    if missing:
+        raise CheckpointError(
+            f"{path} has no {', '.join(repr(k) for k in missing)} "
+            f"entr{'ies' if len(missing) > 1 else 'y'}: it is not a complete footsteps training "
+            f"checkpoint (damaged, or written by something else); {_FIX}")
+    for key, (ok, kind) in _COMMON.items():
+        if not ok(state[key]):
+            raise CheckpointError(f"{path}: the checkpoint's {key!r} entry is {_show(state[key])}, but "
+                                  f"must be {kind}: the file is damaged; {_FIX}")
+    if LEARNER_KEY in state and not isinstance(state[LEARNER_KEY], dict):
+        raise CheckpointError(f"{path}: the checkpoint's {LEARNER_KEY!r} entry is {_show(state[LEARNER_KEY])}, "
+                              f"but must be a dict of the learner's states: the file is damaged; {_FIX}")
+    config_arch = state["config"]["arch"].get("name")
+    if config_arch is not None and config_arch != state["arch"]:
+        raise CheckpointError(f"{path}: the checkpoint says arch={state['arch']!r} but its own config says "
+                              f"arch={config_arch!r}: the file is damaged or was altered; {_FIX}")
+    found = _non_finite({k: v for k, v in state.items() if k != "config"})
+    if found is not None:
+        parts, tensor = found
+        bad = int((~torch.isfinite(tensor)).sum())
+        raise CheckpointError(
+            f"{path}: {_entry_name(parts)} holds {bad} non-finite value{'s' * (bad > 1)} (NaN or inf) of "
+            f"{tensor.numel()}: the checkpoint is damaged (saved after the run diverged, or altered), "
+            f"not a problem of the settings; {_FIX}")
+
+
+def checkpoint_entry(state: dict, path: str | Path, *keys: str, kind: type | tuple | None = None) -> Any:
+    """state[keys[0]][keys[1]]..., or one CheckpointError naming the file and the missing entry.
+
+    For a learner's own entries: `checkpoint_entry(state, path, "learner", "optimizer", kind=dict)`.
+    """
+    value: Any = state
+    for depth, key in enumerate(keys):
+        if not isinstance(value, dict) or key not in value:
+            raise CheckpointError(
+                f"{path} has no {_entry_name(keys[:depth + 1])} entry: it was written by another "
+                f"learner or version, or is damaged; {_FIX}")
+        value = value[key]
+    if kind is not None and not isinstance(value, kind):
+        names = " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))
+        raise CheckpointError(f"{path}: the checkpoint's {_entry_name(keys)} entry is {_show(value)}, but "
+                              f"must be a {names}: the file is damaged; {_FIX}")
+    return value
+
+
+def _first_lines(err: BaseException, n: int = 3) -> str:
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    text = "; ".join(lines[:n]) + (f"; ... ({len(lines) - n} more)" if len(lines) > n else "")
+    return text if len(text) <= 600 else text[:597] + "..."
+
+
+_FIT = ("the checkpoint does not fit the networks this config builds (another arch, algo, "
+        "hidden_sizes or observation keys?): train in another run_dir, or pass resume=false to "
+        "start this run afresh")
+
+
+@contextmanager
+def checked_load(what: str, path: str | Path) -> Iterator[None]:
+    """Around any loading of checkpoint entries (a learner's own load_state_dict, which loads
+    several): a KeyError, a shape mismatch and the like become one CheckpointError naming `path`,
+    `what` and the fix.  `with checked_load("the learner's state", path): learner.load_state_dict(s)`"""
+    try:
+        yield
+    except CheckpointError:
+        raise
+    except (KeyError, RuntimeError, ValueError, TypeError, IndexError, AttributeError) as err:
+        detail = f"missing entry {err}" if isinstance(err, KeyError) else _first_lines(err)
+        raise CheckpointError(f"{path}: cannot load {what} from the checkpoint ({type(err).__name__}: "
+                              f"{detail}); {_FIT}") from None
+
+
+def load_state_checked(target: Any, state: Any, what: str, path: str | Path) -> None:
+    """`target.load_state_dict(state)` (a module or an optimizer), or one CheckpointError that names
+    `path`, `what` (e.g. "the critic") and the fix, for a missing or unexpected key, a tensor
+    whose shape does not fit, or a state of the wrong kind."""
+    fix = _FIT
+    if not isinstance(state, dict):
+        raise CheckpointError(f"{path}: {what} in the checkpoint is {_show(state)}, not a state dict: the "
+                              f"file is damaged; {_FIX}")
+    with checked_load(what, path):
+        target.load_state_dict(state)
+    if isinstance(target, torch.optim.Optimizer):
+        for group in target.param_groups:
+            for param in group["params"]:
+                for name, value in target.state.get(param, {}).items():
+                    if (isinstance(value, torch.Tensor) and value.dim() > 0
+                            and value.shape != param.shape):
+                        raise CheckpointError(
+                            f"{path}: cannot load {what} from the checkpoint: its {name!r} state has "
+                            f"shape {tuple(value.shape)} for a parameter of shape {tuple(param.shape)}; "
+                            f"{fix}")
 
 
 def _unreadable(path: Path, err: Exception) -> CheckpointError:

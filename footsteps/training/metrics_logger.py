@@ -3,17 +3,30 @@
 The CSV (metrics.csv in the run folder) is what evaluation reads for the learning curves, so it
 is written whichever backend is chosen (except none). wandb runs offline unless WANDB_MODE or
 logger.mode says otherwise; its run id is kept in the run folder so a resumed run continues it.
+
+The files it finds in the run folder are checked before they are continued: metrics.csv keeps
+only complete rows (a torn last line, a damaged row or an overlong field is dropped, with the
+reason logged; a file that is not a metrics table at all is moved aside), and a wandb_run_id that
+is not a plain id is replaced by a new one.
 """
 
 from __future__ import annotations
 
 import csv
+import logging
+import math
 import os
+import re
+import time
 import uuid
 from pathlib import Path
 from typing import Any, Mapping
 
 from footsteps.run_folder import metrics_file, wandb_id_file, wandb_last_step_file
+from footsteps.safe_files import read_csv_table
+
+log = logging.getLogger("footsteps.train")
+_RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 BACKENDS = ("wandb", "csv", "none")
 
@@ -28,19 +41,38 @@ class CsvWriter:
     def __init__(self, path: Path):
         self.path = path
         self.columns: list[str] = []
+        self._rows: list[dict] | None = None  # the complete rows, while not yet rewritten
+        self._damaged = False
         if path.exists():
-            with open(path, newline="") as f:
-                self.columns = next(csv.reader(f), [])
+            self._read()
+
+    def _read(self) -> None:
+        header, rows, problems = read_csv_table(self.path)
+        if not header or header[0] != "step" or len(set(header)) != len(header):
+            aside = self.path.with_name(f"{self.path.name}.damaged-{time.strftime('%Y%m%d-%H%M%S')}")
+            os.replace(self.path, aside)
+            log.warning("%s is not a footsteps metrics table (its header is %s); moved it to %s and "
+                        "started a new one", self.path, "missing" if not header else "damaged", aside)
+            self.columns, self._rows = [], None
+            return
+        good = [r for r in rows if math.isfinite(_step(r))]
+        if len(good) < len(rows):
+            problems.append(f"{len(rows) - len(good)} row(s) with a step that is not a number")
+        if problems:
+            log.warning("%s: kept %d complete rows, dropped what a crash or an edit damaged: %s",
+                        self.path, len(good), "; ".join(problems[:5]))
+        self.columns, self._rows, self._damaged = header, good, bool(problems)
 
     def truncate(self, max_step: int) -> int:
-        """Drop the rows logged after `max_step` (atomically); returns how many were dropped."""
-        if not self.path.exists():
+        """Drop the rows logged after `max_step`, and any damaged line (atomically); returns how
+        many complete rows were dropped."""
+        if not self.path.exists() or self._rows is None:
             return 0
-        with open(self.path, newline="") as f:
-            rows = list(csv.DictReader(f))
+        rows = self._rows
         kept = [r for r in rows if _step(r) <= max_step]
-        if len(kept) < len(rows):
+        if len(kept) < len(rows) or self._damaged:
             self._rewrite(self.columns, kept)
+        self._rows, self._damaged = None, False
         return len(rows) - len(kept)
 
     def write(self, row: Mapping[str, Any]) -> None:
@@ -51,10 +83,7 @@ class CsvWriter:
             csv.DictWriter(f, self.columns).writerow({k: row.get(k, "") for k in self.columns})
 
     def _widen(self, columns: list[str]) -> None:
-        rows = []
-        if self.path.exists():
-            with open(self.path, newline="") as f:
-                rows = list(csv.DictReader(f))
+        rows = read_csv_table(self.path)[1] if self.path.exists() else []
         self._rewrite(columns, rows)
 
     def _rewrite(self, columns: list[str], rows: list[dict]) -> None:
@@ -71,9 +100,10 @@ class CsvWriter:
 
 def _step(row: Mapping[str, str]) -> float:
     try:
-        return float(row.get("step") or 0)
+        step = float(row.get("step") or 0)
     except ValueError:
-        return float("inf")  # a torn last line from a kill: dropped with the rows after the checkpoint
+        return float("inf")  # not a number: dropped
+    return step if math.isfinite(step) else float("inf")
 
 
 class MetricsLogger:
@@ -102,11 +132,16 @@ class MetricsLogger:
             run_id = uuid.uuid4().hex[:8]
             self._wandb_step_file.unlink(missing_ok=True)
         else:
-            run_id = id_file.read_text().strip()
+            run_id = id_file.read_text(errors="replace")[:200].strip()
+            if not _RUN_ID.fullmatch(run_id):
+                log.warning("%s does not hold a wandb run id (letters, digits, _ and -); starting a new "
+                            "wandb run", id_file)
+                run_id = uuid.uuid4().hex[:8]
+                self._wandb_step_file.unlink(missing_ok=True)
         id_file.write_text(run_id)
         try:
-            self._wandb_floor = int(self._wandb_step_file.read_text())
-        except (FileNotFoundError, ValueError):
+            self._wandb_floor = int(self._wandb_step_file.read_text()[:40])
+        except (OSError, ValueError):
             self._wandb_floor = -1
         mode = cfg.mode or os.environ.get("WANDB_MODE") or "offline"
         run = wandb.init(
