@@ -165,7 +165,11 @@ class Config:
     device: str = "cpu"
     torch_threads: int = 0  # 0: torch's default
     run_dir: Optional[str] = None  # None: Hydra's output dir
-    resume: bool = True  # continue from run_dir's checkpoint when there is one
+    # true: continue from run_dir's checkpoint when there is one; false: start afresh (the
+    # checkpoint and history are replaced); force: also adopt a non-empty folder that footsteps
+    # did not make (no .footsteps-run marker: footsteps.run_folder.claim_run_folder). Any-typed
+    # so it holds a bool or "force"; footsteps.config_checks refuses other values.
+    resume: Any = True
     checkpoint_every: int = 10  # updates between checkpoints (and one at the end)
     # A run folder's lock held from another host is taken over after this long without an
     # update (on this host, as soon as the holder's pid is gone).

@@ -90,20 +90,12 @@ class EnvConfig:
     )
 
     def __post_init__(self):
-        if self.num_envs < 1:
-            raise ValueError(f"env.num_envs must be >= 1 (got {self.num_envs})")
-        if self.backend not in PHYSICS_BACKENDS:
-            raise ValueError(f"env.backend must be one of {PHYSICS_BACKENDS} (got {self.backend!r})")
-        if self.action_bounds not in ACTION_BOUNDS_MODES:
-            raise ValueError(
-                f"env.action_bounds must be one of {ACTION_BOUNDS_MODES} (got {self.action_bounds!r})"
-            )
-        if self.termination.max_steps < 1:
-            raise ValueError("env.termination.max_steps must be >= 1")
-        if self.termination.self_collision_min_tree_distance < 1:
-            raise ValueError("env.termination.self_collision_min_tree_distance must be >= 1")
-        if self.termination.self_collision_after_frames < 0:
-            raise ValueError("env.termination.self_collision_after_frames must be >= 0")
+        # The checks live in footsteps.config_checks.env_problems (add new ones there), so a
+        # composed config is refused early with every problem at once, and EnvConfig(...) built
+        # without Hydra by the same rules.
+        from footsteps.config_checks import env_problems, raise_problems
+
+        raise_problems(env_problems(self))
 
 
 @dataclass
