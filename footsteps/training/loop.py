@@ -22,8 +22,11 @@ from footsteps.run_folder import config_file
 from footsteps.task.balance_assist import AssistLevel
 from footsteps.training.builders import make_env
 from footsteps.training.checkpoint import (
+    checked_load,
+    checkpoint_entry,
     checkpoint_path,
     load_checkpoint,
+    load_state_checked,
     remove_stale_temporaries,
     rng_state,
     save_checkpoint,
@@ -104,10 +107,14 @@ class Trainer:
         return state
 
     def _resume(self, state: dict) -> None:
+        """Everything from the checkpoint, each part checked: a missing entry, a tensor of the
+        wrong shape or a learner of another algo is one CheckpointError naming the file."""
         path = checkpoint_path(self.run_dir)
-        self.policy.load_state_dict(state["policy"])
-        self.learner.load_state_dict(state["learner"])
-        self.learner.load_files(path.parent, state["learner"])
+        load_state_checked(self.policy, state["policy"], "the policy", path)
+        learner_state = checkpoint_entry(state, path, "learner", kind=dict)
+        with checked_load(f"the {self.cfg.algo.name} learner's state", path):
+            self.learner.load_state_dict(learner_state)
+        self.learner.load_files(path.parent, learner_state)
         self.frames, self.updates = int(state["frames"]), int(state["updates"])
         self.assist_level.value = float(state.get("balance_assist_level", 1.0))
         set_rng_state(state["rng"])
