@@ -28,6 +28,10 @@ max_grad_norm: null
 reward_scale: 1.0
 compile: false
 fused_adam: false
+critic_vmap: true        # the critic ensemble through torch.vmap (SACLoss's default)
+adam_beta1: 0.9          # CrossQ's paper: 0.5
+renorm_momentum: 0.01    # critic_type=batchrenorm (CrossQ): running statistics' momentum
+renorm_warmup_steps: 100000  # batchrenorm: plain batch norm for this many gradient steps first
 mirror_coef: 0.0
 normalize_observations: true
 hidden_sizes: [256, 256]
