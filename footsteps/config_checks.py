@@ -171,8 +171,9 @@ def unknown_keys(dcfg: Any) -> list[str]:
 
     def walk(node: Any, prefix: str) -> None:
         if isinstance(node, ListConfig):
-            for i, item in enumerate(node._iter_ex(resolve=False) if hasattr(node, "_iter_ex") else []):
-                walk(item, f"{prefix}[{i}]")
+            if not node._is_none() and not node._is_missing():
+                for i in range(len(node)):
+                    walk(node._get_node(i), f"{prefix}[{i}]")
             return
         if not isinstance(node, DictConfig):
             return
@@ -388,7 +389,10 @@ def _as_plain(cfg: Any) -> Any:
     except ImportError:  # pragma: no cover
         return cfg
     if isinstance(cfg, DictConfig):
-        return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
+        try:
+            return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
+        except Exception:  # noqa: BLE001 - an interpolation that does not resolve: Hydra says which
+            return OmegaConf.to_container(cfg, resolve=False, throw_on_missing=False)
     return cfg
 
 
@@ -516,7 +520,7 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
 
     for key, valid in (("collector.backend", COLLECTOR_BACKENDS), ("logger.backend", LOGGER_BACKENDS)):
         if not missing(key) and get(key) not in valid:
-            problems.append(f"{key}={get(key)!r} is not one of {list(valid)}")
+            problems.append(f"{key} must be one of {valid} (got {get(key)!r})")
     if not missing("logger.video_mode"):
         from footsteps.evaluation.schema import EVAL_MODES
 
@@ -618,8 +622,9 @@ def _sac_problems(get: Callable[..., Any]) -> list[str]:
     return problems
 
 
-def check_config(cfg: Any, fps: float | None = None) -> None:
-    """Raise ConfigError listing every problem of `cfg`, or return."""
-    problems = config_problems(cfg, fps)
+def check_config(cfg: Any, fps: float | None = None, also: list[str] | tuple = ()) -> None:
+    """Raise ConfigError listing every problem of `cfg` (after the problems `also` lists: unknown
+    keys, say), or return."""
+    problems = [*also, *config_problems(cfg, fps)]
     if problems:  # one line: it is also the error a sweep's status.json and summary show
         raise ConfigError("invalid config: " + "; ".join(problems))

@@ -505,7 +505,7 @@ def test_loading_a_state_that_does_not_fit(tmp_path):
 # -- 8. every setting checked early, in one place ---------------------------------------------------
 
 
-def composed(*overrides: str):
+def composed(*overrides: str, base: list[str] = SMALL):
     from hydra import compose, initialize_config_dir
 
     from footsteps.conf_dir import conf_dir
@@ -513,7 +513,7 @@ def composed(*overrides: str):
 
     register_configs()
     with initialize_config_dir(str(conf_dir()), version_base="1.3"):
-        return compose("config", overrides=[*SMALL, *overrides])
+        return compose("config", overrides=[*base, *overrides])
 
 
 BAD_OVERRIDES = {
@@ -573,6 +573,18 @@ def test_sac_settings_are_checked_when_sac_runs():
     assert "algo.utd_ratio=0.0 is out of range" in problems and "algo.tau=1.5" in problems
     assert "algo.actor_lr=nan is not a finite number" in problems
     assert "algo.epochs" not in problems  # a PPO setting: not checked for SAC
+    assert config_problems(composed("algo=sac", base=[])) == []
+    problems = " ".join(config_problems(composed("algo=sac", "algo.tau=2", "algo.variant=crossq",
+                                                 "algo.critic_lr=inf", base=[])))
+    assert "algo.tau=2.0 is out of range" in problems and "crossq needs" in problems
+    assert "algo.critic_lr=inf is not a finite number" in problems
+
+
+def test_unknown_keys_inside_lists_of_settings():
+    dcfg = composed("task.mode_curriculum.stages=[{frames: 0, mode_probs: {forward: 1.0}}]",
+                    "+task.mode_curriculum.stages.0.bogus=1")
+    assert unknown_keys(dcfg) == ["task.mode_curriculum.stages[0].bogus is not a setting: "
+                                  "task.mode_curriculum.stages[0] has only frames, mode_probs"]
 
 
 def test_dataclass_checks_go_through_config_checks():

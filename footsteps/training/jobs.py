@@ -241,6 +241,7 @@ def run_job(dcfg: DictConfig) -> float:
         "id": hc.job.get("id"),
         "overrides": list(hc.overrides.task),
     }
+    in_job = False
     try:
         from footsteps.config_checks import ConfigError
 
@@ -250,6 +251,7 @@ def run_job(dcfg: DictConfig) -> float:
                 "(each job gets hydra.sweep.dir/<overrides>) and set hydra.sweep.dir instead"
             )
         cfg = checked_config(dcfg, run_dir)
+        in_job = True  # from here on train_job records its own attempt in the status
         metrics = train_job(cfg, run_dir, job, multirun=multirun)
     except (RunFolderBusyError, RunFolderError) as err:
         if not multirun:
@@ -258,10 +260,16 @@ def run_job(dcfg: DictConfig) -> float:
         log.error("job %s refused (the sweep goes on): %s", run_dir, err)
         return float("nan")
     except Exception as err:
-        if _owned(run_dir, dcfg.get("resume", True)) and (read_status(run_dir) or {}).get("state") != "failed":
+        previous = read_status(run_dir) if run_dir.is_dir() else None
+        if (not in_job or (previous or {}).get("state") != "failed") and _owned(run_dir, dcfg.get("resume", True), err):
+            fields = {"job": job, "error": f"{type(err).__name__}: {err}", "traceback": traceback.format_exc()}
+            if not in_job:  # refused before train_job: this launch is an attempt all the same
+                fields["attempts"] = ((previous or {}).get("attempts") or 0) + 1
+                total = OmegaConf.select(dcfg, "algo.total_frames", throw_on_missing=False)
+                if isinstance(total, int) and not isinstance(total, bool):
+                    fields["total_frames"] = total
             try:  # failed before training
-                write_status(run_dir, "failed", job=job, error=f"{type(err).__name__}: {err}",
-                             traceback=traceback.format_exc())
+                write_status(run_dir, "failed", **fields)
             except OSError as status_err:
                 log.warning("could not write the status of %s: %s", run_dir, status_err)
         if not multirun:
@@ -271,7 +279,7 @@ def run_job(dcfg: DictConfig) -> float:
         log.exception("job %s failed (the sweep goes on)", run_dir)
         return float("nan")
     stopped = read_status(run_dir) or {}
-    if not multirun and stopped.get("state") == "stopped" and stopped.get("signal"):
+    if not multirun and stopped.get("state") == "stopped" and stopped.get("signal") in signal.Signals.__members__:
         # Saved, but not finished: say so to the shell or scheduler (128 + signal, as shells do).
         sys.exit(128 + signal.Signals[stopped["signal"]].value)
     return float(metrics.get("train/episode_reward", float("nan")))
@@ -281,15 +289,13 @@ def checked_config(dcfg: DictConfig, run_dir: Path | None = None):
     """The typed Config of a composed DictConfig, once every setting passed config_checks: keys
     the schema does not have (added with +), values out of range; a dataclass's own check that
     fails is a ConfigError too. Raises one ConfigError listing every problem."""
-    from footsteps.config_checks import MAX_TOTAL_FRAMES, ConfigError, config_problems, unknown_keys
+    from footsteps.config_checks import MAX_TOTAL_FRAMES, ConfigError, check_config, unknown_keys
 
     fps = None
     total = OmegaConf.select(dcfg, "algo.total_frames", throw_on_missing=False)
     if isinstance(total, (int, float)) and total > MAX_TOTAL_FRAMES and run_dir is not None:
         fps = measured_fps(run_dir)
-    problems = unknown_keys(dcfg) + config_problems(dcfg, fps)
-    if problems:
-        raise ConfigError("invalid config: " + "; ".join(problems))
+    check_config(dcfg, fps, also=unknown_keys(dcfg))
     try:
         return OmegaConf.to_object(dcfg)
     except Exception as err:  # noqa: BLE001 - a __post_init__ check or a type: one message
@@ -317,10 +323,16 @@ def measured_fps(run_dir: str | Path) -> float | None:
     return None
 
 
-def _owned(run_dir: Path, resume: Any) -> bool:
-    """Whether a failure may be recorded in run_dir: ours already, or claimable (new, empty)."""
+def _owned(run_dir: Path, resume: Any, err: BaseException) -> bool:
+    """Whether a failure may be recorded in run_dir: ours already, or claimable (new, empty). A
+    missing folder is made only for a config error (refused before anything ran): a folder that
+    vanished during the job is not made again."""
+    from footsteps.config_checks import ConfigError
+
     if is_claimed(run_dir):
         return True
+    if not Path(run_dir).exists() and not isinstance(err, ConfigError):
+        return False
     try:
         claim_run_folder(run_dir, resume if resume == "force" else True)
         return True
