@@ -13,9 +13,11 @@ algo:
   minibatch_size: 512
   epochs: 10
   lr: 3.0e-4
-  # The KL early stop sums over the 56 action dims: at std 0.15 it stopped every update after a
-  # step or two (a probe: +22 steps of episode length in 49K frames); the ratio clip remains.
-  target_kl: null
+  # The exact KL (learners/ppo/kl.py) stops the epochs at 1.5 x 0.02: without it the policy
+  # moved 0.72-1.02 nats per update (clip fraction 0.87-0.95); with it and the normalizer's warm
+  # start, median 0.038, max 0.050 over 300K frames (docs/learning.md, fifth session).
+  target_kl: 0.02
+  obs_norm_warmup_frames: 4096   # the first update sees normalized observations
   hidden_sizes: [256, 256]
 env:
   termination:
