@@ -34,6 +34,18 @@ minutes, hits all of them alike. frames/s = frames / (collection + update time).
     python benchmarks/train_throughput.py --parallel  # also the ParallelEnv(2) baseline
 
 Compare rows of one run, not across runs: the load average is printed at the start and end.
+
+--algo sac: SAC gradient steps/s and frames/s of footsteps.learners.sac (make_learner over
+make_env, conf/algo/sac.yaml's defaults, arch=simple unless --archs says otherwise) driven by a
+torchrl Collector (the trainer's path for SAC is being written), and, in the same run after each
+of its updates, a plain-PyTorch SAC gradient step of the same sizes (benchmarks/sac_floor.py: no
+TensorDict, vmap or loss module): the floor. It prints ours / floor per round and their median
+(target >= 0.8). Warm-up is off (algo.warmup_frames=0), so each round is one collected batch and
+utd_ratio * frames_per_batch gradient steps; torch runs --torch-threads threads (default 1).
+
+    python benchmarks/train_throughput.py --algo sac            # ~1-2 min on a 2-core machine
+    python benchmarks/train_throughput.py --algo sac --quick    # ~30 s
+    python benchmarks/train_throughput.py --algo sac --sac-overrides algo.batch_size=512
 """
 
 from __future__ import annotations
@@ -354,6 +366,93 @@ def run_in_turns(contenders) -> None:
         raise errors[0]
 
 
+# -- --algo sac: our SAC update beside a plain-PyTorch SAC step ---------------------------------
+
+
+def sac_config(arch: str, args, decoder: Path | None):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from footsteps.config import register_configs
+
+    register_configs()
+    overrides = [f"arch={arch}", "algo=sac", "experiment=paper", "logger=none", f"env.num_envs={args.num_envs}",
+                 f"algo.frames_per_batch={args.frames_per_batch}", "algo.warmup_frames=0",
+                 f"torch_threads={args.torch_threads}", *args.sac_overrides]
+    if decoder is not None:
+        overrides.append(f"decoder.checkpoint={decoder}")
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return OmegaConf.to_object(compose("config", overrides=overrides))
+
+
+def run_sac(args) -> None:
+    import statistics
+
+    import torch
+    from torchrl.collectors import Collector
+
+    from footsteps.learners import make_learner
+    from footsteps.training.builders import make_env
+    from sac_floor import PlainSAC, random_batch
+
+    torch.set_num_threads(args.torch_threads)
+    with tempfile.TemporaryDirectory(prefix="train_throughput_sac_") as tmp:
+        decoder = make_decoder_checkpoint(Path(tmp)) if any(a != "simple" for a in args.archs) else None
+        for arch in args.archs:
+            cfg = sac_config(arch, args, decoder if arch != "simple" else None)
+            algo = cfg.algo
+            env = make_env(cfg)
+            learner = make_learner(cfg, env)
+            obs = env.observation_spec["observation"].shape[-1]
+            act = env.action_spec.shape[-1]
+            floor = PlainSAC(obs, act, algo.hidden_sizes, algo.critic_hidden_sizes, algo.num_critics,
+                             layernorm=algo.critic_type == "layernorm")
+            floor_batch = random_batch(algo.batch_size, obs, act)
+            for _ in range(3):
+                floor.step(floor_batch)
+            collector = Collector(env, learner.policy, frames_per_batch=algo.frames_per_batch,
+                                  total_frames=algo.frames_per_batch * (args.rounds + 1))
+            print(f"\nSAC arch={arch}: variant {algo.variant}, critic {algo.critic_type} {algo.num_critics} x "
+                  f"{algo.critic_hidden_sizes}, actor {algo.hidden_sizes}, batch {algo.batch_size}, utd "
+                  f"{algo.utd_ratio}, {cfg.env.num_envs} envs, {algo.frames_per_batch} frames per batch, "
+                  f"fused_adam {algo.fused_adam}, compile {algo.compile}, critic_vmap {algo.critic_vmap}, "
+                  f"{torch.get_num_threads()} torch thread(s); obs {obs}, action {act}")
+            rows, frames, collect_s, update_s = [], 0, 0.0, 0.0
+            start = time.perf_counter()
+            try:
+                for i, batch in enumerate(collector):
+                    collect = time.perf_counter() - start
+                    t = time.perf_counter()
+                    metrics = learner.update(batch, False)
+                    collector.update_policy_weights_()
+                    update = time.perf_counter() - t
+                    n_floor = max(10, min(100, int(algo.utd_ratio * algo.frames_per_batch)))
+                    t = time.perf_counter()
+                    for _ in range(n_floor):
+                        floor.step(floor_batch)
+                    floor_rate = n_floor / (time.perf_counter() - t)
+                    if i > 0:  # the first round warms up (and compiles, with algo.compile)
+                        ours = metrics["time/updates_per_s"]
+                        rows.append((ours, floor_rate))
+                        frames += batch.numel()
+                        collect_s += collect
+                        update_s += update
+                        print(f"  round {i}: {ours:6.1f} gradient steps/s, floor {floor_rate:6.1f}, "
+                              f"ours / floor {ours / floor_rate:.2f}; collect {collect:.1f} s, update {update:.1f} s",
+                              flush=True)
+                    start = time.perf_counter()
+            finally:
+                collector.shutdown()
+                env.close()
+            ratios = [o / f for o, f in rows]
+            print(f"  arch={arch}: {statistics.median(o for o, _ in rows):.1f} gradient steps/s (median of rounds), "
+                  f"floor {statistics.median(f for _, f in rows):.1f}; ours / floor median "
+                  f"{statistics.median(ratios):.2f} (rounds {', '.join(f'{r:.2f}' for r in ratios)})  target >= 0.8: "
+                  f"{'met' if statistics.median(ratios) >= 0.8 else 'NOT met'}")
+            print(f"  frames/s end to end {frames / (collect_s + update_s):.0f} (collect {frames / collect_s:.0f} f/s, "
+                  f"update {frames / update_s:.0f} f/s at utd {algo.utd_ratio})")
+
+
 # -------------------------------------------------------------------------------------------------
 
 
@@ -372,7 +471,25 @@ def main(argv=None) -> None:
     p.add_argument("--archs", nargs="+", default=["simple", "locomotion"])
     p.add_argument("--parallel", action="store_true",
                    help="also the baseline on TorchRL's ParallelEnv of 2 composer envs")
+    p.add_argument("--algo", choices=["ppo", "sac"], default="ppo",
+                   help="sac: SAC gradient steps/s beside the plain-PyTorch floor (see above)")
+    p.add_argument("--sac-overrides", nargs="*", default=[], help="--algo sac: Hydra overrides, e.g. algo.batch_size=512")
+    p.add_argument("--torch-threads", type=int, default=1, help="--algo sac: torch threads (default 1)")
     args = p.parse_args(argv)
+    if args.algo == "sac":
+        args.frames_per_batch = args.frames_per_batch or (256 if args.quick else 1024)
+        args.rounds = args.rounds or (2 if args.quick else 4)
+        if args.num_envs == p.get_default("num_envs"):
+            args.num_envs = 16
+        if args.archs == p.get_default("archs"):
+            args.archs = ["simple"]
+        load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        print(f"train throughput --algo sac: {CORES} cores; load average at start {load0:.2f}")
+        t0 = time.perf_counter()
+        run_sac(args)
+        load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        print(f"\nload average at the end {load1:.2f}; total wall time {time.perf_counter() - t0:.0f} s")
+        return
     args.frames_per_batch = args.frames_per_batch or (1920 if args.quick else 4800)
     args.minibatch = args.minibatch or args.frames_per_batch
     args.rounds = args.rounds or (1 if args.quick else 2)
