@@ -352,7 +352,9 @@ def checks_per_update() -> int:
 def test_history_is_cut_back_to_the_checkpoint_on_resume(tmp_path):
     from footsteps.training.loop import Trainer
 
-    run = tmp_path / "run"
+    from footsteps.run_folder import claim_run_folder
+
+    run = claim_run_folder(tmp_path / "run")  # as train_job and run_training do before a Trainer
     cfg = compose_train_config(tiny(run, "logger=wandb", "checkpoint_every=2", f"algo.total_frames={4 * FPB}"))
     trainer = Trainer(cfg, run)
     try:  # 3 updates logged, checkpoint after the 2nd, crash during the 4th

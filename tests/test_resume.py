@@ -215,7 +215,9 @@ def test_corrupt_checkpoint_is_a_clear_error(interrupted, tmp_path, damage):
 def test_corrupt_checkpoint_stops_the_resume(interrupted, tmp_path):
     from footsteps.train import run_training
 
-    run_dir = tmp_path / "run"
+    from footsteps.run_folder import claim_run_folder
+
+    run_dir = claim_run_folder(tmp_path / "run")  # a run folder of ours whose checkpoint is damaged
     path = checkpoint_path(run_dir)
     path.parent.mkdir(parents=True)
     path.write_bytes(checkpoint_path(interrupted["dir"]).read_bytes()[:1000])
