@@ -18,7 +18,7 @@ from tqdm import tqdm
 from footsteps.config import Config, upgrade_saved_config
 from footsteps.config_checks import check_config
 from footsteps.learners import make_learner
-from footsteps.run_folder import config_file
+from footsteps.run_folder import claim_run_folder, config_file
 from footsteps.task.balance_assist import AssistLevel
 from footsteps.training.builders import make_env
 from footsteps.training.checkpoint import (
@@ -47,8 +47,8 @@ class Trainer:
     def __init__(self, cfg: Config, run_dir: Path, lock: RunLock | None = None):
         check_config(cfg)
         self.cfg = cfg
-        self.run_dir = Path(run_dir)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
+        # Ours (made here, or carrying footsteps' marker), or refused before anything is written.
+        self.run_dir = claim_run_folder(run_dir, cfg.resume)
         # The folder is this job's from here on; a caller (train_job) may hold the lock already.
         self._own_lock = lock is None
         self.lock = lock if lock is not None else RunLock(self.run_dir, cfg.lock_lease_s).acquire()

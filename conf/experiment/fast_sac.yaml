@@ -1,0 +1,27 @@
+# @package _global_
+# SAC on a CPU budget (footsteps/learners/sac/; docs/learning.md): arch=simple around the stand
+# pose as experiment=fast, a LayerNorm twin critic, 0.25 gradient steps per frame at batch 256
+# (about 26 ms each on one core: ~120 frames/s end to end on 2 cores), a small initial
+# temperature for rewards of ~0.7 per step, and the target entropy at half the action dims
+# (SimBa's settings).
+defaults:
+  - override /algo: sac
+
+experiment: fast_sac
+arch:
+  action_offset: stand   # a zero action holds the stand pose
+  action_scale: 0.5
+  init_std: 0.15         # the actor's initial spread, in the tanh's units of the box
+algo:
+  frames_per_batch: 1024   # 16 steps of 64 envs between updates
+  utd_ratio: 0.25
+  batch_size: 256
+  warmup_frames: 10240
+  init_alpha: 0.01
+  target_entropy: -28.0    # -action_dim / 2 for arch=simple's 56 joints
+  critic_type: layernorm
+torch_threads: 1           # measured: 2 threads were no faster quiet and 7-10x slower loaded
+checkpoint_every: 50       # 51K frames: each checkpoint rewrites the replay buffer's valid part
+env:
+  termination:
+    self_collision: false   # as experiment=fast: only the root-to-feet height ends an episode
