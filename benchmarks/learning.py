@@ -194,6 +194,7 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
         row["batch_episode_length"] = counts.summary(max_steps)["episode_length"]
         row["balance_assist"] = max(assists)  # 0: the whole window ran unassisted
         row["batch_balance_assist"] = assists[-1]
+        row["load1"] = os.getloadavg()[0]  # the machine's 1-minute load: other runs share the cores
         for name, key in LOSS_KEYS.items():
             row[name] = float(metrics[key]) if key in metrics else None
         if eval_every > 0 and row["frames"] >= evaluation["next"]:
@@ -375,7 +376,11 @@ def main(argv=None) -> dict:
             print(f"[{_run['recipe']} s{_run['seed']}] {rec['frames']:>9d} frames {rec['wall_s']:7.0f} s  "
                   f"len {rec['episode_length']:6.1f} (batch {rec['batch_episode_length']:6.1f})  "
                   f"fall {_num(rec.get('fall_rate')):.2f}  steps {_num(rec.get('footsteps_reached')):.2f}  "
-                  f"reward {rec['reward']:.3f}  std {_num(rec.get('action_std')):.3f}"
+                  f"reward {rec['reward']:.3f}  "
+                  + (f"q {_num(rec.get('q_mean')):.2f}  alpha {_num(rec.get('alpha')):.4f}  "
+                     f"entropy {_num(rec.get('entropy')):.1f}" if rec.get("alpha") is not None
+                     else f"std {_num(rec.get('action_std')):.3f}  kl {_num(rec.get('kl')):.3f}")
+                  + f"  load {os.getloadavg()[0]:.1f}"
                   + (f"  assist {rec['balance_assist']:.2f}" if rec.get("balance_assist") else "")
                   + "".join(f"  eval {mode}: len {e['episode_length']:.1f} steps {e['footsteps_reached']:.2f}"
                             for mode, e in rec.get("eval", {}).items()), flush=True)
