@@ -226,7 +226,8 @@ def plot(result: dict, path: Path) -> None:
 
     panels = (("episode_length", "mean episode length [steps]"), ("fall_rate", "fall rate"),
               ("footsteps_reached", "footsteps reached / episode"), ("reward", "mean reward / step"))
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4))
+    fig, axes = plt.subplots(1, len(panels) + 1, figsize=(4.2 * (len(panels) + 1), 3.4))
+    wall_ax = axes[-1]  # learners compared at equal wall time on the same machine
     for run in result["runs"]:
         rec = run["records"]
         frames = [r["frames"] / 1e6 for r in rec]
@@ -247,6 +248,14 @@ def plot(result: dict, path: Path) -> None:
             points = [(f, statistics.fmean(_num(e[key]) for e in ev.values())) for f, ev in evals]
             if points:  # the unassisted deterministic evaluation (--eval-every)
                 ax.plot(*zip(*points), ls="none", marker="o", ms=4, mfc="none", color=line.get_color())
+        hours = [r["wall_s"] / 3600 for r in rec]
+        wall_ax.plot(hours, [_num(r.get("episode_length")) for r in rec], color=line.get_color())
+        wall_evals = [(r["wall_s"] / 3600, statistics.fmean(_num(e["episode_length"]) for e in r["eval"].values()))
+                      for r in rec if r.get("eval")]
+        if wall_evals:
+            wall_ax.plot(*zip(*wall_evals), ls="none", marker="o", ms=4, mfc="none", color=line.get_color())
+    wall_ax.set_xlabel("wall time [h] (evaluations excluded)")
+    wall_ax.set_title("mean episode length [steps] at equal wall time", fontsize=10)
     for level in LENGTH_THRESHOLDS:
         axes[0].axhline(level, color="0.8", lw=0.8, zorder=0)
     # below the panels, so the legend covers no curve
@@ -320,6 +329,35 @@ def markdown_table(paths: list[Path]) -> str:
             state = "" if run["complete"] else " (stopped)"
             lines.append(f"| {run['recipe']} | {run['seed']} | {' '.join(sets) or '-'} | {last['frames']:,}{state} | {last['wall_s']:.0f} | "
                          f"{last['episode_length']:.1f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n\n" + equal_wall_table(paths)
+
+
+def _at_wall(records: list[dict], wall_s: float) -> tuple[dict | None, dict | None]:
+    """The last record, and the last record with an evaluation, within `wall_s` seconds."""
+    within = [r for r in records if r["wall_s"] <= wall_s]
+    evaluated = [r for r in within if r.get("eval")]
+    return (within[-1] if within else None), (evaluated[-1] if evaluated else None)
+
+
+def equal_wall_table(paths: list[Path]) -> str:
+    """Every run at the wall time of the shortest one (same machine): frames, training episode
+    length and the last unassisted evaluation by then, and the machine's median load."""
+    runs = [(json.loads(Path(p).read_text()), run) for p in paths for run in json.loads(Path(p).read_text())["runs"]]
+    runs = [(res, run) for res, run in runs if run["records"]]
+    if not runs:
+        return ""
+    wall = min(run["records"][-1]["wall_s"] for _, run in runs)
+    lines = [f"At equal wall time, {wall:.0f} s (the shortest run's):", "",
+             "| run | frames | length | last eval length (frames) | median load |", "|---|---|---|---|---|"]
+    for result, run in runs:
+        rec, ev = _at_wall(run["records"], wall)
+        if rec is None:
+            continue
+        loads = [r["load1"] for r in run["records"] if r.get("load1") is not None]
+        ev_text = "-" if ev is None else (
+            f"{statistics.fmean(e['episode_length'] for e in ev['eval'].values()):.1f} ({ev['frames']:,})")
+        load = f"{statistics.median(loads):.1f}" if loads else "-"
+        lines.append(f"| {run_label(result, run)} | {rec['frames']:,} | {rec['episode_length']:.1f} | {ev_text} | {load} |")
     return "\n".join(lines)
 
 
