@@ -351,7 +351,8 @@ def equal_wall_table(paths: list[Path]) -> str:
              "| run | frames | length | last eval length (frames) | median load |", "|---|---|---|---|---|"]
     for result, run in runs:
         rec, ev = _at_wall(run["records"], wall)
-        if rec is None:
+        if rec is None:  # its first batch took longer than that
+            lines.append(f"| {run_label(result, run)} | 0 | - | - | - |")
             continue
         loads = [r["load1"] for r in run["records"] if r.get("load1") is not None]
         ev_text = "-" if ev is None else (

@@ -7,8 +7,9 @@ unknown observation key, device=cuda without a GPU, a total_frames that would ru
 all at once, each naming the key, the value and the valid range, so a typo costs seconds rather
 than a run that crashes after its first update or trains doing nothing.
 
-The dataclasses' own `__post_init__` checks (footsteps.envs.config, footsteps.task.*) go through
-the section checks here too (`env_problems`, `planner_problems`, ...), so a config built without
+The dataclasses' own `__post_init__` checks (footsteps.envs.config, footsteps.task.*) run the
+same section checks (`env_problems`, `planner_problems`, ...: footsteps.section_checks, on the
+ground floor, so the task and env layers import nothing above them), so a config built without
 Hydra is held to the same rules, with the same messages.
 """
 
@@ -18,26 +19,25 @@ import dataclasses
 import math
 from typing import Any, Callable, Iterator
 
+from footsteps.section_checks import (  # noqa: F401 - ConfigError and raise_problems are this module's API too
+    _ABSENT,
+    ConfigError,
+    _finite,
+    _frames,
+    _get,
+    _interval_problem,
+    balance_assist_problems,
+    env_problems,
+    mode_curriculum_problems,
+    mode_probs_problems,
+    phase_problems,
+    planner_problems,
+    raise_problems,
+    stairs_problems,
+    target_problems,
+)
+
 __all__ = ["ConfigError", "check_config", "config_problems", "raise_problems", "unknown_keys"]
-
-
-class ConfigError(ValueError):
-    """One or more config values are out of range."""
-
-
-def raise_problems(problems: list[str]) -> None:
-    """For a __post_init__: raise one ConfigError (a ValueError) listing `problems`, or return."""
-    if problems:
-        raise ConfigError("; ".join(problems))
-
-
-_ABSENT = object()
-
-
-def _get(obj: Any, name: str, default: Any = _ABSENT) -> Any:
-    if isinstance(obj, dict):
-        return obj.get(name, default) if default is not _ABSENT else obj[name]
-    return getattr(obj, name, default) if default is not _ABSENT else getattr(obj, name)
 
 
 def _select(cfg: Any, key: str) -> Any:
@@ -64,15 +64,6 @@ def _number(low: float | None = None, high: float | None = None, low_open: bool 
     return ok, f"{kind} {' and '.join(filter(None, [lo, hi]))}".strip()
 
 
-def _finite(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _frames(v: Any) -> bool:
-    """A frame threshold: a number >= 0, or +inf (never)."""
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0 and not math.isnan(v)
-
-
 def _inf_allowed(key: str, value: float) -> bool:
     """Frame thresholds (task.*_frames: hold_frames, end_frames, ...) may be +inf: never."""
     return value == math.inf and key.rsplit(".", 1)[-1].endswith("_frames") and key.startswith("task.")
@@ -91,7 +82,6 @@ SAC_CRITIC_TYPES = ("mlp", "layernorm", "simba", "batchrenorm")
 ARCHS = ("simple", "locomotion", "general")
 COLLECTOR_BACKENDS = ("direct", "process", "ray")
 LOGGER_BACKENDS = ("wandb", "csv", "none")
-STAND_POSES = ("auto", "mocap", "solved")
 RESUME_VALUES = (True, False, "force")
 MAX_TOTAL_FRAMES = 1e12
 # Frames per second assumed for the ETA of a too-long run when none was measured in its folder
@@ -193,172 +183,6 @@ def unknown_keys(dcfg: Any) -> list[str]:
             walk(node._get_node(key), name)
 
     walk(dcfg, "")
-    return problems
-
-
-# -- sections (also called by the dataclasses' __post_init__) ---------------------------------
-
-
-def mode_probs_problems(mode_probs: Any, key: str = "task.planner.mode_probs") -> list[str]:
-    from footsteps.task.planner import MODES
-
-    probs = dict(mode_probs or {})
-    unknown = set(probs) - set(MODES)
-    if unknown:
-        return [f"{key} has unknown modes {sorted(unknown)}; use only {', '.join(MODES)}"]
-    if not all(_finite(p) for p in probs.values()) or any(p < 0 for p in probs.values()):
-        return [f"{key} must be non-negative numbers (got {probs}); use 0 to disable a mode"]
-    if not sum(probs.values()) > 0:
-        return [f"{key} sums to 0; give at least one mode a positive probability"]
-    return []
-
-
-def planner_problems(p: Any, key: str = "task.planner") -> list[str]:
-    problems = mode_probs_problems(_get(p, "mode_probs"), f"{key}.mode_probs")
-    step = _get(p, "step_length")
-    tread = _get(p, "stair_tread")
-    tread = step if tread is None else tread
-    for name in ("step_length", "backward_step_length", "lateral_step_length", "step_width",
-                 "curve_step_length", "stair_tread", "stair_width", "platform_length"):
-        value = tread if name == "stair_tread" else _get(p, name)
-        if not (_finite(value) and value > 0):
-            problems.append(f"{key}.{name} must be > 0 (got {value}); set a positive length in metres")
-    turn = _get(p, "curve_max_turn")
-    if not (_finite(turn) and turn >= 0):
-        problems.append(f"{key}.curve_max_turn must be >= 0 (got {turn}); it is a bound on |turn| in radians")
-    platform = _get(p, "platform_length")
-    if _finite(platform) and _finite(tread) and platform < tread:
-        problems.append(f"{key}.platform_length ({platform}) must be >= stair_tread ({tread}): the "
-                        "platform replaces the first tread")
-    steps = _get(p, "num_steps")
-    if not (_finite(steps) and steps >= 2):
-        problems.append(f"{key}.num_steps must be >= 2 (got {steps}) so that T2 differs from T1; use a "
-                        "longer plan")
-    return problems
-
-
-def phase_problems(p: Any, key: str = "task.phase") -> list[str]:
-    problems = []
-    for name in ("swing_duration", "stance_duration"):
-        value = _get(p, name)
-        if not (_finite(value) and value > 0):
-            problems.append(f"{key}.{name} must be > 0 s (got {value})")
-    shrink = _get(p, "shrink")
-    if not (_finite(shrink) and 0 < shrink < 0.5):
-        problems.append(f"{key}.shrink must be in (0, 0.5) (got {shrink}): the two ends of an interval "
-                        "must not meet or touch its neighbours")
-    return problems
-
-
-def target_problems(t: Any, key: str = "task.targets") -> list[str]:
-    problems = []
-    radius, dwell = _get(t, "radius"), _get(t, "dwell_time")
-    if not (_finite(radius) and radius > 0):
-        problems.append(f"{key}.radius must be > 0 m (got {radius})")
-    if not (_finite(dwell) and dwell > 0):
-        problems.append(f"{key}.dwell_time must be > 0 s (got {dwell}); a zero dwell would advance "
-                        "targets without any foot on them")
-    return problems
-
-
-def stairs_problems(c: Any, key: str = "task.curriculum") -> list[str]:
-    problems = []
-    start, end, height = _get(c, "start_frames"), _get(c, "end_frames"), _get(c, "max_height")
-    if not (_frames(start) and _frames(end) and start <= end):
-        problems.append(f"{key}.start_frames ({start}) must be <= end_frames ({end}), both >= 0; swap them")
-    if not (_finite(height) and height >= 0):
-        problems.append(f"{key}.max_height must be >= 0 m (got {height}); the sign is sampled per plan")
-    return problems
-
-
-def mode_curriculum_problems(c: Any, key: str = "task.mode_curriculum") -> list[str]:
-    stages = list(_get(c, "stages") or [])
-    frames = [_get(s, "frames", None) for s in stages]
-    problems = []
-    if not all(_frames(f) for f in frames) or frames != sorted(frames) or len(set(frames)) != len(frames):
-        problems.append(f"{key}.stages must have increasing frames (got {frames})")
-    for i, stage in enumerate(stages):
-        problems += mode_probs_problems(_get(stage, "mode_probs", {}), f"{key}.stages[{i}].mode_probs")
-    return problems
-
-
-def balance_assist_problems(b: Any, key: str = "task.balance_assist") -> list[str]:
-    from footsteps.task.balance_assist import SCHEDULES
-
-    problems = []
-    schedule = _get(b, "schedule")
-    if schedule not in SCHEDULES:
-        problems.append(f"{key}.schedule must be one of {', '.join(SCHEDULES)} (got {schedule!r})")
-    step, length, episodes = _get(b, "step"), _get(b, "success_length"), _get(b, "min_episodes")
-    if not (_finite(step) and 0 < step <= 1 and _finite(length) and length > 0
-            and _finite(episodes) and episodes >= 1):
-        problems.append(f"{key} needs 0 < step <= 1, success_length > 0 and min_episodes >= 1 (got {step}, "
-                        f"{length}, {episodes})")
-    stiffness, damping = _get(b, "stiffness"), _get(b, "damping")
-    if not (_finite(stiffness) and _finite(damping) and stiffness >= 0 and damping >= 0):
-        problems.append(f"{key}.stiffness and damping must be >= 0 (got {stiffness}, {damping}); 0 turns "
-                        "the assist off")
-    hold, end = _get(b, "hold_frames"), _get(b, "end_frames")
-    if not (_frames(hold) and _frames(end)) or hold > end:
-        problems.append(f"{key}.hold_frames ({hold:g}) must be <= end_frames ({end:g}): full strength until "
-                        "hold_frames, zero from end_frames" if _frames(hold) and _frames(end) else
-                        f"{key}.hold_frames and end_frames must be numbers >= 0, or inf (got {hold}, {end})")
-    return problems
-
-
-def _interval_problem(value: Any, key: str, low: float, high: float | None, what: str) -> list[str]:
-    items = list(value) if isinstance(value, (list, tuple)) or hasattr(value, "__iter__") and not isinstance(value, str) else None
-    if (items is None or len(items) != 2 or not all(_finite(v) for v in items) or items[0] > items[1]
-            or items[0] < low or (high is not None and items[1] > high)):
-        bound = f"in [{low:g}, {high:g}]" if high is not None else f">= {low:g}"
-        return [f"{key}={value!r} must be [low, high] with low <= high, both {bound} ({what})"]
-    return []
-
-
-def env_problems(env: Any, key: str = "env") -> list[str]:
-    """The env's own settings (EnvConfig.__post_init__ and config_problems)."""
-    from footsteps.envs import config as env_config
-
-    problems = []
-    num_envs = _get(env, "num_envs")
-    if not (_finite(num_envs) and num_envs >= 1):
-        problems.append(f"{key}.num_envs must be >= 1 (got {num_envs})")
-    choices = {"backend": env_config.PHYSICS_BACKENDS, "action_bounds": env_config.ACTION_BOUNDS_MODES,
-               "stand_pose": STAND_POSES,
-               "foot_force": getattr(env_config, "FOOT_FORCE_SOURCES", None),
-               "orientation_frame": getattr(env_config, "ORIENTATION_FRAMES", None)}
-    for name, valid in choices.items():
-        value = _get(env, name, _ABSENT)
-        if valid is not None and value is not _ABSENT and value not in valid:
-            problems.append(f"{key}.{name} must be one of {tuple(valid)} (got {value!r})")
-    term = _get(env, "termination")
-    if not (_finite(_get(term, "max_steps")) and _get(term, "max_steps") >= 1):
-        problems.append(f"{key}.termination.max_steps must be >= 1")
-    distance = _get(term, "self_collision_min_tree_distance")
-    if not (_finite(distance) and distance >= 1):
-        problems.append(f"{key}.termination.self_collision_min_tree_distance must be >= 1")
-    after = _get(term, "self_collision_after_frames")
-    if not (_finite(after) and after >= 0):
-        problems.append(f"{key}.termination.self_collision_after_frames must be >= 0")
-    tilt = _get(term, "max_tilt", None)
-    if tilt is not None and not (_finite(tilt) and 0 < tilt <= math.pi):
-        problems.append(f"{key}.termination.max_tilt={tilt!r} must be in (0, pi] rad, or null: never")
-    rand = _get(env, "randomization")
-    problems += _interval_problem(_get(rand, "initial_phase"), f"{key}.randomization.initial_phase", 0, 1,
-                                  "fractions of the gait cycle")
-    for name in ("joint_offset", "joint_velocity", "push_force"):
-        value = _get(rand, name, None)
-        if value is not None and not (_finite(value) and value >= 0):
-            problems.append(f"{key}.randomization.{name} must be >= 0 (got {value!r}); 0: off")
-    duration = _get(rand, "push_duration", None)
-    if duration is not None and not (_finite(duration) and duration > 0):
-        problems.append(f"{key}.randomization.push_duration must be > 0 s (got {duration!r})")
-    interval = _get(rand, "push_interval", None)
-    if interval is not None:
-        problems += _interval_problem(interval, f"{key}.randomization.push_interval", 0, None, "seconds")
-    physics, control = _get(env, "physics_timestep", None), _get(env, "control_timestep", None)
-    if _finite(physics) and _finite(control) and 0 < control < physics:
-        problems.append(f"{key}.control_timestep ({control}) must be >= physics_timestep ({physics})")
     return problems
 
 
@@ -533,14 +357,22 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
     if not missing("device"):
         problems += device_problems(get("device"))
 
-    for key, section in (("env", env_problems), ("task.planner", planner_problems), ("task.phase", phase_problems),
-                         ("task.targets", target_problems), ("task.curriculum", stairs_problems),
-                         ("task.mode_curriculum", mode_curriculum_problems),
-                         ("task.balance_assist", balance_assist_problems)):
+    from functools import partial
+
+    from footsteps.envs.config import ENV_CHOICES
+    from footsteps.task.balance_assist import SCHEDULES
+    from footsteps.task.planner import MODES
+
+    for key, section in (("env", partial(env_problems, choices=ENV_CHOICES)),
+                         ("task.planner", partial(planner_problems, modes=MODES)),
+                         ("task.phase", phase_problems), ("task.targets", target_problems),
+                         ("task.curriculum", stairs_problems),
+                         ("task.mode_curriculum", partial(mode_curriculum_problems, modes=MODES)),
+                         ("task.balance_assist", partial(balance_assist_problems, schedules=SCHEDULES))):
         if missing(key):
             continue
         try:
-            found = section(_select(cfg, key), key)
+            found = section(_select(cfg, key), key=key)
         except (AttributeError, KeyError, TypeError):
             continue  # a part left MISSING: Hydra names it
         problems += [p for p in found if p not in problems and not any(p.startswith(b) for b in bad_keys)]

@@ -61,9 +61,12 @@ def test_learning_benchmark_writes_records_config_and_plot(tmp_path, capsys):
     # --table / --plot over the written file: one row per run, the probe's --set shown
     capsys.readouterr()
     bench.main(["--table", str(tmp_path / "learning.json"), "--plot", str(tmp_path / "table.png")])
-    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ")]
+    thresholds, _, equal_wall = capsys.readouterr().out.partition("At equal wall time")
+    rows = [line for line in thresholds.splitlines() if line.startswith("| ")]
     assert len(rows) == 3  # header + paper + fast
     assert "env.termination.max_steps=40" in rows[1] and "torch_threads" not in rows[1]
+    # both runs again at the shorter one's wall time: header + paper + fast
+    assert len([line for line in equal_wall.splitlines() if line.startswith("| ")]) == 3
     assert (tmp_path / "table.png").stat().st_size > 0
 
 

@@ -188,7 +188,9 @@ def test_resume_with_another_arch_is_refused(interrupted, tmp_path):
     from footsteps.decoders.testing import write_mocapact_checkpoint
     from footsteps.training.loop import Trainer
 
-    run_dir = tmp_path / "run"
+    from footsteps.run_folder import claim_run_folder
+
+    run_dir = claim_run_folder(tmp_path / "run")  # a run folder of ours, with that run's checkpoint
     shutil.copytree(interrupted["dir"] / "checkpoints", run_dir / "checkpoints")
     ckpt, _ = write_mocapact_checkpoint(tmp_path / "decoder.ckpt", embed_size=4)
     cfg = make_config([*overrides(run_dir), "env.num_envs=2", "algo.frames_per_batch=128",

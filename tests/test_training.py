@@ -212,7 +212,7 @@ def test_kl_early_stop(kl_run):
     for row in kl_run:
         assert float(row["loss/kl_early_stop"]) == 1.0, row["step"]
         assert int(float(row["loss/minibatch_steps"])) == 1, row["loss/minibatch_steps"]
-        assert float(row["loss/kl_k3"]) > 0.75e-6  # mean of 0 and the KL that stopped it
+        assert float(row["loss/kl_tested"]) > 0.75e-6  # mean of 0 and the KL that stopped it
 
 
 def test_diverged_policy_fails_clearly(tmp_path):

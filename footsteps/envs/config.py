@@ -29,6 +29,10 @@ FOOT_FORCE_SOURCES = ("touch", "contact")
 # The policy's `orientation` input: the root's rotation matrix in the world frame (dm_control's
 # observable, carrying the spawn yaw), or relative to the episode's spawn heading (heading-free).
 ORIENTATION_FRAMES = ("world", "spawn")
+STAND_POSES = ("auto", "mocap", "solved")
+# The enumerated settings' valid values, for footsteps.section_checks.env_problems.
+ENV_CHOICES = {"backend": PHYSICS_BACKENDS, "action_bounds": ACTION_BOUNDS_MODES, "stand_pose": STAND_POSES,
+               "foot_force": FOOT_FORCE_SOURCES, "orientation_frame": ORIENTATION_FRAMES}
 
 
 @dataclass
@@ -90,12 +94,12 @@ class EnvConfig:
     )
 
     def __post_init__(self):
-        # The checks live in footsteps.config_checks.env_problems (add new ones there), so a
-        # composed config is refused early with every problem at once, and EnvConfig(...) built
-        # without Hydra by the same rules.
-        from footsteps.config_checks import env_problems, raise_problems
+        # The checks live in footsteps.section_checks.env_problems (add new ones there), which
+        # footsteps.config_checks runs on a composed config (every problem at once), so
+        # EnvConfig(...) built without Hydra is held to the same rules.
+        from footsteps.section_checks import env_problems, raise_problems
 
-        raise_problems(env_problems(self))
+        raise_problems(env_problems(self, ENV_CHOICES))
 
 
 @dataclass

@@ -39,10 +39,10 @@ class BalanceAssist:
     step: float = 0.05  # success: how much each success lowers it
     min_episodes: int = 32  # success: ended episodes the mean is taken over
 
-    def __post_init__(self):  # the checks live in footsteps.config_checks, with every other
-        from footsteps.config_checks import balance_assist_problems, raise_problems
+    def __post_init__(self):  # the checks live in footsteps.section_checks, run by config_checks with every other
+        from footsteps.section_checks import balance_assist_problems, raise_problems
 
-        raise_problems(balance_assist_problems(self))
+        raise_problems(balance_assist_problems(self, SCHEDULES))
 
     @property
     def enabled(self) -> bool:

@@ -17,8 +17,8 @@ class StairsCurriculum:
     end_frames: float = 80e6
     max_height: float = 0.1
 
-    def __post_init__(self):  # the checks live in footsteps.config_checks, with every other
-        from footsteps.config_checks import raise_problems, stairs_problems
+    def __post_init__(self):  # the checks live in footsteps.section_checks, run by config_checks with every other
+        from footsteps.section_checks import raise_problems, stairs_problems
 
         raise_problems(stairs_problems(self))
 
@@ -64,10 +64,11 @@ class ModeCurriculum:
     def __post_init__(self):
         from footsteps.task.planner import PlannerConfig
 
-        from footsteps.config_checks import mode_curriculum_problems, raise_problems
+        from footsteps.section_checks import mode_curriculum_problems, raise_problems
+        from footsteps.task.planner import MODES
 
         stages = [s if isinstance(s, ModeStage) else ModeStage(**s) for s in self.stages]
-        raise_problems(mode_curriculum_problems({"stages": stages}))
+        raise_problems(mode_curriculum_problems({"stages": stages}, MODES))
         for s in stages:
             s.mode_probs = PlannerConfig(mode_probs=dict(s.mode_probs)).mode_probs  # validated
         self.stages = stages

@@ -30,8 +30,8 @@ class PhaseConfig:
     stance_duration: float = 0.35
     shrink: float = 0.1
 
-    def __post_init__(self):  # the checks live in footsteps.config_checks, with every other
-        from footsteps.config_checks import phase_problems, raise_problems
+    def __post_init__(self):  # the checks live in footsteps.section_checks, run by config_checks with every other
+        from footsteps.section_checks import phase_problems, raise_problems
 
         raise_problems(phase_problems(self))
 

@@ -55,17 +55,17 @@ class PlannerConfig:
     def __post_init__(self):
         if self.stair_tread is None:
             self.stair_tread = self.step_length
-        # the checks live in footsteps.config_checks, with every other
-        from footsteps.config_checks import planner_problems, raise_problems
+        # the checks live in footsteps.section_checks, run by config_checks with every other
+        from footsteps.section_checks import planner_problems, raise_problems
 
-        raise_problems(planner_problems(self))
+        raise_problems(planner_problems(self, MODES))
         self.mode_probs = _normalized_mode_probs(self.mode_probs)
 
 
 def _normalized_mode_probs(mode_probs: dict[str, float]) -> dict[str, float]:
-    from footsteps.config_checks import mode_probs_problems, raise_problems
+    from footsteps.section_checks import mode_probs_problems, raise_problems
 
-    raise_problems(mode_probs_problems(mode_probs))
+    raise_problems(mode_probs_problems(mode_probs, MODES))
     total = sum(mode_probs.values())
     return {mode: mode_probs.get(mode, 0.0) / total for mode in MODES}
 

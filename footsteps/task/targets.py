@@ -24,8 +24,8 @@ class TargetConfig:
     radius: float = 0.2
     dwell_time: float = 0.75
 
-    def __post_init__(self):  # the checks live in footsteps.config_checks, with every other
-        from footsteps.config_checks import raise_problems, target_problems
+    def __post_init__(self):  # the checks live in footsteps.section_checks, run by config_checks with every other
+        from footsteps.section_checks import raise_problems, target_problems
 
         raise_problems(target_problems(self))
 

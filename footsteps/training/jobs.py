@@ -76,7 +76,7 @@ def _count(value: Any) -> int | None:
     return int(value) if value >= 0 else None
 
 
-def sanitize_status(raw: Any, path: Path | str = "status.json") -> dict | None:
+def sanitize_status(raw: Any, path: Path | str = "the status file") -> dict | None:
     """The fields of a status file that can be trusted; what is malformed is dropped, logged."""
     if raw is None:
         return None

@@ -29,7 +29,7 @@ from tensordict import TensorDictBase
 from torchrl.objectives import CrossQLoss, SACLoss, SoftUpdate
 
 from footsteps.learners.base import Learner
-from footsteps.learners.sac import models
+import footsteps.learners.sac.models as models
 from footsteps.learners.sac.replay import Replay
 
 VARIANTS = ("sac", "crossq")
