@@ -52,12 +52,18 @@ def parse_args(argv=None):
     p.add_argument("--ppo-steps", type=int, default=16, help="control steps per env per update")
     p.add_argument("--updates", type=int, default=3, help="PPO updates per row (first: warm-up)")
     p.add_argument("--hidden", type=int, default=1024, help="MLP width (3 layers; thesis: 1024)")
+    p.add_argument("--algos", nargs="+", default=["ppo", "sac"], choices=["ppo", "sac"],
+                   help="learners whose end-to-end frames/s are measured (the real Trainer)")
+    p.add_argument("--sac-steps", type=int, default=64,
+                   help="SAC gradient steps per update (batch 256, 2x256 networks; FastSAC-style "
+                        "many envs, few steps: utd = steps / frames per update)")
     p.add_argument("--tiny", action="store_true",
                    help="seconds on a CPU: 2 worlds, 2 steps, 32-wide networks, 1 update of 8 frames")
     args = p.parse_args(argv)
     if args.tiny:
         args.worlds, args.steps, args.cpu_envs = [2], 2, 2
         args.ppo_worlds, args.ppo_steps, args.updates, args.hidden = 2, 4, 1, 32
+        args.sac_steps = 2
     return args
 
 
@@ -91,7 +97,18 @@ def sync(device) -> None:
         torch.cuda.synchronize()
 
 
-def ppo_frames_per_s(arch: str, backend: str, n: int, args, folder: Path) -> tuple[float, int]:
+def algo_overrides(algo: str, frames: int, args) -> list[str]:
+    """The learner's settings of one end-to-end row (frames collected per update)."""
+    if algo == "ppo":
+        return [f"algo.minibatch_size={frames}", "algo.target_kl=null",
+                f"algo.hidden_sizes=[{','.join([str(args.hidden)] * 3)}]"]
+    width = min(args.hidden, 256)
+    return ["algo=sac", "algo.warmup_frames=0", f"algo.utd_ratio={args.sac_steps / frames}",
+            f"algo.buffer_size={max(frames * args.updates, 256)}",
+            f"algo.hidden_sizes=[{width},{width}]", f"algo.critic_hidden_sizes=[{width},{width}]"]
+
+
+def trainer_frames_per_s(algo: str, arch: str, backend: str, n: int, args, folder: Path) -> tuple[float, int]:
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -103,9 +120,8 @@ def ppo_frames_per_s(arch: str, backend: str, n: int, args, folder: Path) -> tup
     overrides = [
         f"arch={arch}", "experiment=paper", "logger=none", "logger.progress_bar=false",
         f"env.backend={backend}", f"device={args.device if backend == 'warp' else 'cpu'}",
-        f"env.num_envs={n}", f"algo.frames_per_batch={frames}", f"algo.minibatch_size={frames}",
-        f"algo.total_frames={frames * args.updates}", "algo.target_kl=null",
-        f"algo.hidden_sizes=[{','.join([str(args.hidden)] * 3)}]",
+        f"env.num_envs={n}", f"algo.frames_per_batch={frames}",
+        f"algo.total_frames={frames * args.updates}", *algo_overrides(algo, frames, args),
         "checkpoint_every=1000000", "resume=false",
     ]
     if arch != "simple":
@@ -116,7 +132,7 @@ def ppo_frames_per_s(arch: str, backend: str, n: int, args, folder: Path) -> tup
         overrides.append(f"decoder.checkpoint={path}")
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = OmegaConf.to_object(compose("config", overrides=overrides))
-    trainer = Trainer(cfg, folder / f"{arch}-{backend}")
+    trainer = Trainer(cfg, folder / f"{algo}-{arch}-{backend}")
     times = []
 
     def record(metrics, _batch):
@@ -162,10 +178,11 @@ def main(argv=None) -> list[tuple[str, float, str]]:
         row(f"env mujoco {cpu_n} (CPU baseline)", env_steps_per_s(env, args.steps), "control steps/s")
         env.close()
     with tempfile.TemporaryDirectory() as tmp:
-        for arch in args.archs:
-            for backend, n in (("warp", args.ppo_worlds), ("mujoco", min(args.ppo_worlds, args.cpu_envs))):
-                fps, frames = ppo_frames_per_s(arch, backend, n, args, Path(tmp))
-                row(f"ppo {arch} {backend} {n} envs", fps, f"frames/s ({frames} per update)")
+        for algo in args.algos:
+            for arch in args.archs:
+                for backend, n in (("warp", args.ppo_worlds), ("mujoco", min(args.ppo_worlds, args.cpu_envs))):
+                    fps, frames = trainer_frames_per_s(algo, arch, backend, n, args, Path(tmp))
+                    row(f"{algo} {arch} {backend} {n} envs", fps, f"frames/s ({frames} per update)")
     print(f"GPU memory: {gpu_memory(args.device)}")
     print(f"load={os.getloadavg()[0]:.2f}")
     return rows

@@ -259,7 +259,8 @@ def test_gpu_throughput_benchmark_runs_tiny_on_the_cpu_device(warp_env):
     spec.loader.exec_module(bench)
     rows = {name: value for name, value, _ in bench.main(["--tiny", "--device", "cpu"])}
     expected = {"env warp 2", "physics-only 2", "env mujoco 2 (CPU baseline)"} | {
-        f"ppo {arch} {backend} 2 envs" for arch in ("simple", "locomotion") for backend in ("warp", "mujoco")
+        f"{algo} {arch} {backend} 2 envs" for algo in ("ppo", "sac") for arch in ("simple", "locomotion")
+        for backend in ("warp", "mujoco")
     }
     assert set(rows) == expected
     assert all(value > 0 and math.isfinite(value) for value in rows.values())
