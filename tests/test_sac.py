@@ -413,3 +413,13 @@ def test_each_arch_builds_and_updates_through_make_env(tmp_path, arch, variant, 
         policy.load_state_dict(learner.policy.state_dict())
     finally:
         env.close()
+
+
+def test_a_replay_file_holds_the_valid_part_only(tmp_path):
+    """The stored slice is written, not the whole ring's storage behind it (a view would be)."""
+    small, _, _ = learner_for("algo.buffer_size=100000")
+    small.update(random_batch(16), False)
+    small.save_files(tmp_path / "a")
+    (path,) = (tmp_path / "a").glob("replay-*.pt")
+    # 16 transitions of 6 small entries: a few KB, where the 100,000-slot ring is megabytes
+    assert path.stat().st_size < 100_000, path.stat().st_size

@@ -116,7 +116,9 @@ class Replay:
             "len": len(self),
             "cursor": self.cursor,
             "added": self.added,
-            "data": {} if data is None else {_name(k): data.get(k).cpu() for k in KEYS},
+            # clone: a slice of the storage is a view, and torch.save writes a view's whole
+            # storage (the buffer's full capacity, 2.2 GB for arch=simple), not the slice
+            "data": {} if data is None else {_name(k): data.get(k).cpu().clone() for k in KEYS},
         }
         tmp = folder / f".{path.name}.tmp-{os.getpid()}"
         try:
