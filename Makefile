@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: train test bench clean
+.PHONY: train lint test bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,7 +25,11 @@ $(TEST_STAMP): $(STAMP)
 train: $(STAMP)  ## the main job: arch=simple at thesis scale (override with ARGS="arch=locomotion ...")
 	$(BIN)/python -m footsteps.train $(ARGS)
 
-test: $(TEST_STAMP)  ## the test suite (PYTEST_ARGS="-m slow" for the slow ones)
+lint: $(STAMP)  ## the lint and format gate (ruff, configured in pyproject.toml); make test runs it first
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+test: lint $(TEST_STAMP)  ## the lint gate, then the test suite (PYTEST_ARGS="-m slow" for the slow ones)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 bench: $(STAMP)

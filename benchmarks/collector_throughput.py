@@ -102,16 +102,16 @@ def main() -> None:
     cores = available_cores()
     torch.set_num_threads(1)  # the policy is tiny; the cores go to the physics
     n, steps = args.num_envs, args.steps
-    print(f"cores={cores} load={os.getloadavg()[0]:.2f} torch={torch.__version__} "
-          f"num_envs/worker={n} steps/worker/batch={steps}", flush=True)
+    print(
+        f"cores={cores} load={os.getloadavg()[0]:.2f} torch={torch.__version__} "
+        f"num_envs/worker={n} steps/worker/batch={steps}",
+        flush=True,
+    )
     specs = [(f"single        {n} envs", make_config(n, 1, steps, "single", cores))]
     if max(workers) > 1:
         m = max(workers) * n
         specs.append((f"single        {m} envs", make_config(m, 1, steps, "single", cores)))
-    specs += [
-        (f"multiprocess  {w} x {n} envs", make_config(n, w, steps, "multiprocess", cores))
-        for w in workers
-    ]
+    specs += [(f"multiprocess  {w} x {n} envs", make_config(n, w, steps, "multiprocess", cores)) for w in workers]
     contenders = []
     try:
         for name, cfg in specs:
@@ -130,6 +130,7 @@ def main() -> None:
     for c in contenders:
         med = statistics.median(c.rates)
         print(f"{c.name:32s} {med:10.0f} {min(c.rates):8.0f} {max(c.rates):8.0f} {med / base:11.2f}x")
+
     def short(name: str) -> str:
         return " ".join(name.split())
 

@@ -102,9 +102,7 @@ def make_composer_torchrl(state: dict | None = None, recompile: bool = True, see
         strip_singleton_obs_buffer_dim=True,
         recompile_mjcf_every_episode=recompile,
     )
-    if state is not None and (
-        env.physics.model.nq != len(state["qpos"]) or env.physics.model.na != len(state["act"])
-    ):
+    if state is not None and (env.physics.model.nq != len(state["qpos"]) or env.physics.model.na != len(state["act"])):
         raise RuntimeError("composer model and our model disagree on the walker's state layout")
     return ComposerWrapper(env=env)
 

@@ -101,8 +101,9 @@ def make_ours(num_envs: int, threads: int, seed: int = 0, self_collision: bool =
     from footsteps.envs.config import EnvConfig, TerminationConfig
     from footsteps.envs.factory import make_env
 
-    cfg = EnvConfig(num_envs=num_envs, num_threads=threads,
-                    termination=TerminationConfig(self_collision=self_collision))
+    cfg = EnvConfig(
+        num_envs=num_envs, num_threads=threads, termination=TerminationConfig(self_collision=self_collision)
+    )
     return make_env(cfg, seed=seed)
 
 
@@ -175,6 +176,7 @@ class PhysicsOnly:
 
 # -- the composer baseline --------------------------------------------------------------------
 
+
 def paired_ratio(a, b, pairs: int, seconds: float) -> list[float]:
     """rate(a) / rate(b) from back-to-back windows, order alternating (ab, ba, ab, ...), so that
     load drifting on the machine hits both sides of each pair alike."""
@@ -189,25 +191,32 @@ def paired_ratio(a, b, pairs: int, seconds: float) -> list[float]:
     return ratios
 
 
-def paired_checkouts(baseline: str, num_envs: list[int], threads: int, pairs: int,
-                     seconds: float) -> None:
+def paired_checkouts(baseline: str, num_envs: list[int], threads: int, pairs: int, seconds: float) -> None:
     """This checkout's env against the baseline checkout's, in worker processes taking turns."""
     worker = os.path.join(ROOT, "benchmarks", "env_worker.py")
     checkouts = {"this": ROOT, "baseline": os.path.abspath(baseline)}
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"paired checkouts: this = {checkouts['this']}, baseline = {checkouts['baseline']}; "
-          f"{CORES} cores, {threads} physics threads; {pairs} window pairs x {seconds:g} s, order "
-          f"alternating; load average at start {load:.2f} (1 min)")
-    header = (f"{'num_envs':>8} {'this steps/s':>13} {'baseline':>9} {'this / baseline':>16} "
-              f"{'[IQR]':>13} {'per CPU s: this / baseline':>27} {'[IQR]':>13}")
+    print(
+        f"paired checkouts: this = {checkouts['this']}, baseline = {checkouts['baseline']}; "
+        f"{CORES} cores, {threads} physics threads; {pairs} window pairs x {seconds:g} s, order "
+        f"alternating; load average at start {load:.2f} (1 min)"
+    )
+    header = (
+        f"{'num_envs':>8} {'this steps/s':>13} {'baseline':>9} {'this / baseline':>16} "
+        f"{'[IQR]':>13} {'per CPU s: this / baseline':>27} {'[IQR]':>13}"
+    )
     print(header)
     print("-" * len(header))
     for n in num_envs:
         procs = {}
         for name, path in checkouts.items():
             procs[name] = subprocess.Popen(
-                [sys.executable, worker, str(n), str(threads)], cwd=path, text=True,
-                stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=dict(os.environ, PYTHONPATH=path),
+                [sys.executable, worker, str(n), str(threads)],
+                cwd=path,
+                text=True,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                env=dict(os.environ, PYTHONPATH=path),
             )
         for name, proc in procs.items():
             ready = proc.stdout.readline().split()
@@ -219,7 +228,7 @@ def paired_checkouts(baseline: str, num_envs: list[int], threads: int, pairs: in
         ratios, cpu_ratios = [], []
         for k in range(pairs):
             pair, per_cpu = {}, {}
-            for name in (("this", "baseline") if k % 2 == 0 else ("baseline", "this")):
+            for name in ("this", "baseline") if k % 2 == 0 else ("baseline", "this"):
                 procs[name].stdin.write(f"{seconds}\n")
                 procs[name].stdin.flush()
                 steps, elapsed, _, cpu = procs[name].stdout.readline().split()
@@ -234,9 +243,12 @@ def paired_checkouts(baseline: str, num_envs: list[int], threads: int, pairs: in
             proc.wait()
         q1, med, q3 = np.percentile(ratios, [25, 50, 75])
         c1, cmed, c3 = np.percentile(cpu_ratios, [25, 50, 75])
-        print(f"{n:8d} {statistics.median(rates['this']):13,.0f} "
-              f"{statistics.median(rates['baseline']):9,.0f} {med:16.3f} {f'[{q1:.3f}-{q3:.3f}]':>13} "
-              f"{cmed:27.3f} {f'[{c1:.3f}-{c3:.3f}]':>13}", flush=True)
+        print(
+            f"{n:8d} {statistics.median(rates['this']):13,.0f} "
+            f"{statistics.median(rates['baseline']):9,.0f} {med:16.3f} {f'[{q1:.3f}-{q3:.3f}]':>13} "
+            f"{cmed:27.3f} {f'[{c1:.3f}-{c3:.3f}]':>13}",
+            flush=True,
+        )
     if hasattr(os, "getloadavg"):
         print(f"load average at the end {os.getloadavg()[0]:.2f} (1 min; the benchmark adds up to {threads})")
 
@@ -262,6 +274,7 @@ def rss_child(num_envs: int, steps: int, threads: int) -> None:
     """Run in a subprocess: peak RSS after imports, after building, after stepping."""
     import torch  # noqa: F401
     import torchrl  # noqa: F401
+
     from footsteps.envs.factory import make_env  # noqa: F401
 
     after_imports = _vm("VmHWM")
@@ -282,12 +295,20 @@ def rss_child(num_envs: int, steps: int, threads: int) -> None:
 
 
 def measure_rss(num_envs: int, steps: int, threads: int) -> dict:
-    cmd = [sys.executable, os.path.abspath(__file__), "--rss-child", str(num_envs),
-           "--rss-steps", str(steps), "--threads", str(threads)]
+    cmd = [
+        sys.executable,
+        os.path.abspath(__file__),
+        "--rss-child",
+        str(num_envs),
+        "--rss-steps",
+        str(steps),
+        "--threads",
+        str(threads),
+    ]
     res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     for line in res.stdout.splitlines():
         if line.startswith("RSS_JSON "):
-            return json.loads(line[len("RSS_JSON "):])
+            return json.loads(line[len("RSS_JSON ") :])
     raise RuntimeError(f"RSS subprocess failed ({res.returncode}):\n{res.stderr[-2000:]}")
 
 
@@ -302,8 +323,10 @@ def profile_ours(num_envs: int, threads: int, steps: int, top: int) -> None:
     episodes = sum(loop._step() for _ in range(steps))
     prof.disable()
     elapsed = time.perf_counter() - start
-    print(f"\ncProfile of our env, {num_envs} envs, {steps} steps under the profiler "
-          f"({steps * num_envs / elapsed:,.0f} control steps/s profiled, {episodes} episodes)")
+    print(
+        f"\ncProfile of our env, {num_envs} envs, {steps} steps under the profiler "
+        f"({steps * num_envs / elapsed:,.0f} control steps/s profiled, {episodes} episodes)"
+    )
     for key in ("cumulative", "tottime"):
         print(f"\n-- top {top} by {key} --")
         pstats.Stats(prof).sort_stats(key).print_stats(top)
@@ -315,27 +338,35 @@ def profile_ours(num_envs: int, threads: int, steps: int, top: int) -> None:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--quick", action="store_true",
-                   help="~20 s run (short windows, no ParallelEnv, no extra rows)")
-    p.add_argument("--seconds", type=float, default=None,
-                   help="timed seconds per contender per round (default 2.2, quick 0.4)")
+    p.add_argument("--quick", action="store_true", help="~20 s run (short windows, no ParallelEnv, no extra rows)")
+    p.add_argument(
+        "--seconds", type=float, default=None, help="timed seconds per contender per round (default 2.2, quick 0.4)"
+    )
     p.add_argument("--repeats", type=int, default=None, help="interleaved rounds (default 4, quick 2)")
-    p.add_argument("--pairs", type=int, default=None,
-                   help="back-to-back window pairs per headline ratio (default 8, quick 3)")
-    p.add_argument("--pair-seconds", type=float, default=None,
-                   help="seconds per window of a pair (default 1.0, quick 0.3)")
+    p.add_argument(
+        "--pairs", type=int, default=None, help="back-to-back window pairs per headline ratio (default 8, quick 3)"
+    )
+    p.add_argument(
+        "--pair-seconds", type=float, default=None, help="seconds per window of a pair (default 1.0, quick 0.3)"
+    )
     p.add_argument("--warmup", type=int, default=10, help="untimed steps per contender")
     p.add_argument("--threads", type=int, default=CORES, help="physics threads (default: all cores)")
     p.add_argument("--num-envs", type=int, nargs="+", default=[1, 8, 64])
     p.add_argument("--no-parallel", action="store_true", help="skip ParallelEnv(2) of composer envs")
     p.add_argument("--no-rss", action="store_true", help="skip the peak-RSS subprocess")
-    p.add_argument("--no-extra", action="store_true",
-                   help="skip the extra rows (ours without self-collision termination, composer "
-                        "without recompiling)")
+    p.add_argument(
+        "--no-extra",
+        action="store_true",
+        help="skip the extra rows (ours without self-collision termination, composer without recompiling)",
+    )
     p.add_argument("--profile", action="store_true", help="cProfile our env at the largest num_envs")
     p.add_argument("--profile-steps", type=int, default=300)
-    p.add_argument("--baseline", default=None, metavar="DIR",
-                   help="compare this checkout's env with the checkout DIR's (paired, see above)")
+    p.add_argument(
+        "--baseline",
+        default=None,
+        metavar="DIR",
+        help="compare this checkout's env with the checkout DIR's (paired, see above)",
+    )
     p.add_argument("--rss-child", type=int, default=None, help=argparse.SUPPRESS)
     p.add_argument("--profile-child", type=int, default=None, help=argparse.SUPPRESS)
     p.add_argument("--rss-steps", type=int, default=300, help=argparse.SUPPRESS)
@@ -376,28 +407,44 @@ def main(argv=None) -> None:
     import torch
     import torchrl
 
-    print(f"env throughput: {CORES} cores, {args.threads} physics threads, torch {torch.__version__} "
-          f"({torch.get_num_threads()} intra-op threads), torchrl {torchrl.__version__}, "
-          f"mujoco {mujoco.__version__}")
-    print(f"load average at start {load[0]:.2f} (1 min): other processes on the machine "
-          "slow every row; compare rows of one run, not across runs")
-    print(f"{repeats} interleaved rounds x {seconds:g} s per contender, {warmup} warm-up steps, then "
-          f"{pairs} window pairs x {pair_seconds:g} s per headline ratio; random actions in [-1, 1]")
+    print(
+        f"env throughput: {CORES} cores, {args.threads} physics threads, torch {torch.__version__} "
+        f"({torch.get_num_threads()} intra-op threads), torchrl {torchrl.__version__}, "
+        f"mujoco {mujoco.__version__}"
+    )
+    print(
+        f"load average at start {load[0]:.2f} (1 min): other processes on the machine "
+        "slow every row; compare rows of one run, not across runs"
+    )
+    print(
+        f"{repeats} interleaved rounds x {seconds:g} s per contender, {warmup} warm-up steps, then "
+        f"{pairs} window pairs x {pair_seconds:g} s per headline ratio; random actions in [-1, 1]"
+    )
 
     hm, state = standing_state()
     contenders = []
     for n in args.num_envs:
         contenders.append(TorchRLLoop(f"ours  num_envs={n}", make_ours(n, args.threads), n, warmup))
     if not args.no_extra:
-        contenders.append(TorchRLLoop(f"  ours num_envs={big}, no self-collision term.",
-                                      make_ours(big, args.threads, self_collision=False), big, warmup))
-    contenders.append(PhysicsOnly(f"physics-only  {big} envs, {args.threads} threads", hm, state,
-                                  big, args.threads, warmup))
+        contenders.append(
+            TorchRLLoop(
+                f"  ours num_envs={big}, no self-collision term.",
+                make_ours(big, args.threads, self_collision=False),
+                big,
+                warmup,
+            )
+        )
+    contenders.append(
+        PhysicsOnly(f"physics-only  {big} envs, {args.threads} threads", hm, state, big, args.threads, warmup)
+    )
     contenders.append(PhysicsOnly("physics-only  1 env, 1 thread", hm, state, 1, 1, warmup))
     contenders.append(TorchRLLoop("composer+DMControlWrapper  1 env", make_composer_torchrl(state), 1, warmup))
     if not args.no_extra:
-        contenders.append(TorchRLLoop("  same, recompile_mjcf_every_episode=False",
-                                      make_composer_torchrl(state, recompile=False), 1, warmup))
+        contenders.append(
+            TorchRLLoop(
+                "  same, recompile_mjcf_every_episode=False", make_composer_torchrl(state, recompile=False), 1, warmup
+            )
+        )
 
     results = {c.name: [] for c in contenders}
     for _ in range(repeats):
@@ -406,8 +453,9 @@ def main(argv=None) -> None:
     by_name = {c.name: c for c in contenders}
     ours_c = by_name[f"ours  num_envs={big}"]
     paired = {
-        "physics": paired_ratio(ours_c, by_name[f"physics-only  {big} envs, {args.threads} threads"],
-                                pairs, pair_seconds),
+        "physics": paired_ratio(
+            ours_c, by_name[f"physics-only  {big} envs, {args.threads} threads"], pairs, pair_seconds
+        ),
         "composer": paired_ratio(ours_c, by_name["composer+DMControlWrapper  1 env"], pairs, pair_seconds),
     }
     for c in contenders:
@@ -417,8 +465,7 @@ def main(argv=None) -> None:
         from torchrl.envs import ParallelEnv
 
         name = "composer ParallelEnv(2)  2 envs"
-        penv = ParallelEnv(2, composer_worker, create_env_kwargs={"state": state},
-                           mp_start_method="spawn")
+        penv = ParallelEnv(2, composer_worker, create_env_kwargs={"state": state}, mp_start_method="spawn")
         loop = TorchRLLoop(name, penv, 2, warmup)
         results[name] = [loop.run(seconds) for _ in range(repeats)]
         loop.close()
@@ -430,8 +477,9 @@ def main(argv=None) -> None:
         return statistics.median(rates), max(rates), min(rates)
 
     print()
-    header = (f"{'contender':<46} {'median steps/s':>14} {'best':>7} {'worst':>7} {'steps':>7} "
-              f"{'episodes':>8} {'ep.len':>6}")
+    header = (
+        f"{'contender':<46} {'median steps/s':>14} {'best':>7} {'worst':>7} {'steps':>7} {'episodes':>8} {'ep.len':>6}"
+    )
     print(header)
     print("-" * len(header))
     for name, runs in results.items():
@@ -440,8 +488,10 @@ def main(argv=None) -> None:
         eps = sum(e for _, _, e in runs)
         ep_len = f"{steps / eps:6.1f}" if eps else f"{'-':>6}"
         print(f"{name:<46} {med:14,.0f} {best:7,.0f} {worst:7,.0f} {steps:7d} {eps:8d} {ep_len}")
-    print("control steps/s over the rounds (median, best, worst); steps and episodes (dones = resets)"
-          f"\nare totals over all timed windows; physics-only = physics steps/s / {hm.control_substeps} substeps")
+    print(
+        "control steps/s over the rounds (median, best, worst); steps and episodes (dones = resets)"
+        f"\nare totals over all timed windows; physics-only = physics steps/s / {hm.control_substeps} substeps"
+    )
 
     ours = rate(f"ours  num_envs={big}")
     phys = rate(f"physics-only  {big} envs, {args.threads} threads")
@@ -454,31 +504,48 @@ def main(argv=None) -> None:
         (f"ours@{big} / composer 1 env", "composer", ours[0] / comp[0], 5.0),
     ):
         q1, med, q3 = np.percentile(paired[key], [25, 50, 75])
-        print(f"{label:<40} {med:7.2f} {f'[{q1:.2f}-{q3:.2f}]':>13} {table:7.2f}  >= {target:g}: "
-              f"{ok(med, target)}")
+        print(f"{label:<40} {med:7.2f} {f'[{q1:.2f}-{q3:.2f}]':>13} {table:7.2f}  >= {target:g}: {ok(med, target)}")
     pname = "composer ParallelEnv(2)  2 envs"
     if pname in results:
         print(f"{f'ours@{big} / composer ParallelEnv(2)':<40} {'':>7} {'':>13} {ours[0] / rate(pname)[0]:7.2f}")
-    print(f"{f'physics-only@{big} / physics-only@1':<40} {'':>7} {'':>13} {phys[0] / phys_one[0]:7.2f}"
-          f"  (thread scaling over {args.threads} threads)")
-    print(f"paired: median [quartiles] of {pairs} back-to-back {pair_seconds:g} s window pairs, order "
-          "alternating; table: ratio of the table's medians")
+    print(
+        f"{f'physics-only@{big} / physics-only@1':<40} {'':>7} {'':>13} {phys[0] / phys_one[0]:7.2f}"
+        f"  (thread scaling over {args.threads} threads)"
+    )
+    print(
+        f"paired: median [quartiles] of {pairs} back-to-back {pair_seconds:g} s window pairs, order "
+        "alternating; table: ratio of the table's medians"
+    )
     if rss:
         print()
         for r in rss:  # VmHWM of a fresh process; ru_maxrss agrees when nothing leaked in
-            print(f"peak RSS, fresh process, num_envs={r['num_envs']:<3} ({r['steps']} steps): "
-                  f"{r['peak_hwm_mib']:7.1f} MiB  (ru_maxrss {r['ru_maxrss_mib']:.1f} MiB; after imports "
-                  f"{r['imports_hwm_mib']:.1f}, after build {r['build_hwm_mib']:.1f})")
+            print(
+                f"peak RSS, fresh process, num_envs={r['num_envs']:<3} ({r['steps']} steps): "
+                f"{r['peak_hwm_mib']:7.1f} MiB  (ru_maxrss {r['ru_maxrss_mib']:.1f} MiB; after imports "
+                f"{r['imports_hwm_mib']:.1f}, after build {r['build_hwm_mib']:.1f})"
+            )
     if hasattr(os, "getloadavg"):
-        print(f"\nload average at the end {os.getloadavg()[0]:.2f} (1 min; this benchmark itself "
-              f"adds up to {args.threads})")
+        print(
+            f"\nload average at the end {os.getloadavg()[0]:.2f} (1 min; this benchmark itself "
+            f"adds up to {args.threads})"
+        )
     print(f"total wall time {time.perf_counter() - t_start:.0f} s")
 
     if args.profile:  # in a fresh process: ParallelEnv changes torch's threads in this one
         sys.stdout.flush()
-        subprocess.run([sys.executable, os.path.abspath(__file__), "--profile-child", str(big),
-                        "--profile-steps", str(args.profile_steps), "--threads", str(args.threads)],
-                       cwd=ROOT)
+        subprocess.run(
+            [
+                sys.executable,
+                os.path.abspath(__file__),
+                "--profile-child",
+                str(big),
+                "--profile-steps",
+                str(args.profile_steps),
+                "--threads",
+                str(args.threads),
+            ],
+            cwd=ROOT,
+        )
 
 
 if __name__ == "__main__":

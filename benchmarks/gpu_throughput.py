@@ -52,13 +52,25 @@ def parse_args(argv=None):
     p.add_argument("--ppo-steps", type=int, default=16, help="control steps per env per update")
     p.add_argument("--updates", type=int, default=3, help="PPO updates per row (first: warm-up)")
     p.add_argument("--hidden", type=int, default=1024, help="MLP width (3 layers; thesis: 1024)")
-    p.add_argument("--algos", nargs="+", default=["ppo", "sac"], choices=["ppo", "sac"],
-                   help="learners whose end-to-end frames/s are measured (the real Trainer)")
-    p.add_argument("--sac-steps", type=int, default=64,
-                   help="SAC gradient steps per update (batch 256, 2x256 networks; FastSAC-style "
-                        "many envs, few steps: utd = steps / frames per update)")
-    p.add_argument("--tiny", action="store_true",
-                   help="seconds on a CPU: 2 worlds, 2 steps, 32-wide networks, 1 update of 8 frames")
+    p.add_argument(
+        "--algos",
+        nargs="+",
+        default=["ppo", "sac"],
+        choices=["ppo", "sac"],
+        help="learners whose end-to-end frames/s are measured (the real Trainer)",
+    )
+    p.add_argument(
+        "--sac-steps",
+        type=int,
+        default=64,
+        help="SAC gradient steps per update (batch 256, 2x256 networks; FastSAC-style "
+        "many envs, few steps: utd = steps / frames per update)",
+    )
+    p.add_argument(
+        "--tiny",
+        action="store_true",
+        help="seconds on a CPU: 2 worlds, 2 steps, 32-wide networks, 1 update of 8 frames",
+    )
     args = p.parse_args(argv)
     if args.tiny:
         args.worlds, args.steps, args.cpu_envs = [2], 2, 2
@@ -100,12 +112,20 @@ def sync(device) -> None:
 def algo_overrides(algo: str, frames: int, args) -> list[str]:
     """The learner's settings of one end-to-end row (frames collected per update)."""
     if algo == "ppo":
-        return [f"algo.minibatch_size={frames}", "algo.target_kl=null",
-                f"algo.hidden_sizes=[{','.join([str(args.hidden)] * 3)}]"]
+        return [
+            f"algo.minibatch_size={frames}",
+            "algo.target_kl=null",
+            f"algo.hidden_sizes=[{','.join([str(args.hidden)] * 3)}]",
+        ]
     width = min(args.hidden, 256)
-    return ["algo=sac", "algo.warmup_frames=0", f"algo.utd_ratio={args.sac_steps / frames}",
-            f"algo.buffer_size={max(frames * args.updates, 256)}",
-            f"algo.hidden_sizes=[{width},{width}]", f"algo.critic_hidden_sizes=[{width},{width}]"]
+    return [
+        "algo=sac",
+        "algo.warmup_frames=0",
+        f"algo.utd_ratio={args.sac_steps / frames}",
+        f"algo.buffer_size={max(frames * args.updates, 256)}",
+        f"algo.hidden_sizes=[{width},{width}]",
+        f"algo.critic_hidden_sizes=[{width},{width}]",
+    ]
 
 
 def trainer_frames_per_s(algo: str, arch: str, backend: str, n: int, args, folder: Path) -> tuple[float, int]:
@@ -118,17 +138,23 @@ def trainer_frames_per_s(algo: str, arch: str, backend: str, n: int, args, folde
     register_configs()
     frames = n * args.ppo_steps
     overrides = [
-        f"arch={arch}", "experiment=paper", "logger=none", "logger.progress_bar=false",
-        f"env.backend={backend}", f"device={args.device if backend == 'warp' else 'cpu'}",
-        f"env.num_envs={n}", f"algo.frames_per_batch={frames}",
-        f"algo.total_frames={frames * args.updates}", *algo_overrides(algo, frames, args),
-        "checkpoint_every=1000000", "resume=false",
+        f"arch={arch}",
+        "experiment=paper",
+        "logger=none",
+        "logger.progress_bar=false",
+        f"env.backend={backend}",
+        f"device={args.device if backend == 'warp' else 'cpu'}",
+        f"env.num_envs={n}",
+        f"algo.frames_per_batch={frames}",
+        f"algo.total_frames={frames * args.updates}",
+        *algo_overrides(algo, frames, args),
+        "checkpoint_every=1000000",
+        "resume=false",
     ]
     if arch != "simple":
         from footsteps.decoders.testing import write_mocapact_checkpoint
 
-        path, _ = write_mocapact_checkpoint(folder / f"{arch}.ckpt", embed_size=20,
-                                            hidden_sizes=(args.hidden,) * 3)
+        path, _ = write_mocapact_checkpoint(folder / f"{arch}.ckpt", embed_size=20, hidden_sizes=(args.hidden,) * 3)
         overrides.append(f"decoder.checkpoint={path}")
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = OmegaConf.to_object(compose("config", overrides=overrides))
@@ -155,8 +181,10 @@ def gpu_memory(device: str) -> str:
     if not str(device).startswith("cuda"):
         return "n/a (CPU device)"
     free, total = torch.cuda.mem_get_info()
-    return (f"torch peak {torch.cuda.max_memory_allocated() / 2**30:.2f} GiB, device used "
-            f"{(total - free) / 2**30:.2f} of {total / 2**30:.1f} GiB")
+    return (
+        f"torch peak {torch.cuda.max_memory_allocated() / 2**30:.2f} GiB, device used "
+        f"{(total - free) / 2**30:.2f} of {total / 2**30:.1f} GiB"
+    )
 
 
 def main(argv=None) -> list[tuple[str, float, str]]:

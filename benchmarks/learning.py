@@ -52,10 +52,18 @@ MODES = ("standing", "forward", "backward", "lateral", "curved")
 # The thesis's batch: every recipe's curve is averaged over the same trailing frame window, so a
 # recipe with small batches does not cross a threshold earlier on batch-to-batch noise alone.
 WINDOW_FRAMES = 57_600
-LOSS_KEYS = {"action_std": "loss/action_std", "kl_early_stop": "loss/kl_early_stop", "lr": "loss/lr",
-             "kl": "train/kl", "clip_fraction": "train/clip_fraction",  # PPO's trust region
-             "q_mean": "train/q_mean", "alpha": "train/alpha", "entropy": "train/entropy",  # SAC
-             "critic_loss": "loss/critic", "gradient_steps": "train/gradient_steps"}
+LOSS_KEYS = {
+    "action_std": "loss/action_std",
+    "kl_early_stop": "loss/kl_early_stop",
+    "lr": "loss/lr",
+    "kl": "train/kl",
+    "clip_fraction": "train/clip_fraction",  # PPO's trust region
+    "q_mean": "train/q_mean",
+    "alpha": "train/alpha",
+    "entropy": "train/entropy",  # SAC
+    "critic_loss": "loss/critic",
+    "gradient_steps": "train/gradient_steps",
+}
 
 
 def mode_overrides(modes: str | None) -> list[str]:
@@ -81,8 +89,14 @@ def compose_config(recipe: str, arch: str, frames: int, seed: int, extra: list[s
 
     register_configs()
     overrides = [
-        f"experiment={recipe}", f"arch={arch}", f"algo.total_frames={frames}", f"seed={seed}",
-        "logger=none", "logger.progress_bar=false", "resume=false", *extra,
+        f"experiment={recipe}",
+        f"arch={arch}",
+        f"algo.total_frames={frames}",
+        f"seed={seed}",
+        "logger=none",
+        "logger.progress_bar=false",
+        "resume=false",
+        *extra,
     ]
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         return OmegaConf.to_object(compose("config", overrides=overrides)), overrides
@@ -140,35 +154,59 @@ def evaluate_unassisted(cfg, actor, episodes: int, seed: int) -> dict[str, dict]
 
 def machine() -> dict:
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
-    return {"platform": platform.platform(), "python": platform.python_version(),
-            "cpus": os.cpu_count(), "processor": platform.processor(), "loadavg_start": load}
+    return {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpus": os.cpu_count(),
+        "processor": platform.processor(),
+        "loadavg_start": load,
+    }
 
 
 def commit() -> str:
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                             check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True).stdout.strip()
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True, text=True
+        ).stdout.strip()
         return sha + ("-dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
 
-def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_update,
-            window: int = WINDOW_FRAMES, eval_every: int = 0, eval_episodes: int = 16) -> dict:
+def run_one(
+    recipe,
+    arch,
+    frames,
+    seed,
+    extra,
+    run_dir: Path,
+    runs: list,
+    on_update,
+    window: int = WINDOW_FRAMES,
+    eval_every: int = 0,
+    eval_episodes: int = 16,
+) -> dict:
     """Train one recipe on one seed; the run (appended to `runs` first) fills as it trains.
     With eval_every > 0, also evaluate_unassisted every eval_every frames."""
     from omegaconf import OmegaConf
 
-    from footsteps.training.stop import StopRequest
     from footsteps.training.episode_stats import EpisodeCounts
     from footsteps.training.loop import Trainer
+    from footsteps.training.stop import StopRequest
 
     cfg, overrides = compose_config(recipe, arch, frames, seed, extra)
-    run = {"recipe": recipe, "arch": arch, "seed": seed, "overrides": overrides,
-           "config": OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True),
-           "records": [], "complete": False}
+    run = {
+        "recipe": recipe,
+        "arch": arch,
+        "seed": seed,
+        "overrides": overrides,
+        "config": OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True),
+        "records": [],
+        "complete": False,
+    }
     runs.append(run)
     start = time.perf_counter()
     max_steps = cfg.env.termination.max_steps
@@ -186,9 +224,11 @@ def run_one(recipe, arch, frames, seed, extra, run_dir: Path, runs: list, on_upd
         merged = recent[0]
         for later in recent[1:]:
             merged = merged.merge(later)
-        row = {"frames": int(metrics["frames"]),
-               "wall_s": time.perf_counter() - start - evaluation["seconds"],
-               "window_frames": merged.frames}
+        row = {
+            "frames": int(metrics["frames"]),
+            "wall_s": time.perf_counter() - start - evaluation["seconds"],
+            "window_frames": merged.frames,
+        }
         for name, value in merged.summary(max_steps).items():
             row[name.replace("/", "_")] = None if math.isnan(value) else float(value)
         row["batch_episode_length"] = counts.summary(max_steps)["episode_length"]
@@ -224,8 +264,12 @@ def plot(result: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = (("episode_length", "mean episode length [steps]"), ("fall_rate", "fall rate"),
-              ("footsteps_reached", "footsteps reached / episode"), ("reward", "mean reward / step"))
+    panels = (
+        ("episode_length", "mean episode length [steps]"),
+        ("fall_rate", "fall rate"),
+        ("footsteps_reached", "footsteps reached / episode"),
+        ("reward", "mean reward / step"),
+    )
     fig, axes = plt.subplots(1, len(panels) + 1, figsize=(4.2 * (len(panels) + 1), 3.4))
     wall_ax = axes[-1]  # learners compared at equal wall time on the same machine
     for run in result["runs"]:
@@ -236,11 +280,13 @@ def plot(result: dict, path: Path) -> None:
         dashed = [a or (i > 0 and assisted[i - 1]) for i, a in enumerate(assisted)]
         for ax, (key, label) in zip(axes, panels):
             values = [_num(r.get(key)) for r in rec]
-            (line,) = ax.plot(frames, [math.nan if a else v for v, a in zip(values, assisted)],
-                              label=run.get("label") or run_label(result, run))
+            (line,) = ax.plot(
+                frames,
+                [math.nan if a else v for v, a in zip(values, assisted)],
+                label=run.get("label") or run_label(result, run),
+            )
             if any(assisted):
-                ax.plot(frames, [v if d else math.nan for v, d in zip(values, dashed)], ls="--",
-                        color=line.get_color())
+                ax.plot(frames, [v if d else math.nan for v, d in zip(values, dashed)], ls="--", color=line.get_color())
             ax.set_xlabel("frames [M]")
             ax.set_title(label, fontsize=10)
         evals = [(r["frames"] / 1e6, r["eval"]) for r in rec if r.get("eval")]
@@ -250,8 +296,11 @@ def plot(result: dict, path: Path) -> None:
                 ax.plot(*zip(*points), ls="none", marker="o", ms=4, mfc="none", color=line.get_color())
         hours = [r["wall_s"] / 3600 for r in rec]
         wall_ax.plot(hours, [_num(r.get("episode_length")) for r in rec], color=line.get_color())
-        wall_evals = [(r["wall_s"] / 3600, statistics.fmean(_num(e["episode_length"]) for e in r["eval"].values()))
-                      for r in rec if r.get("eval")]
+        wall_evals = [
+            (r["wall_s"] / 3600, statistics.fmean(_num(e["episode_length"]) for e in r["eval"].values()))
+            for r in rec
+            if r.get("eval")
+        ]
         if wall_evals:
             wall_ax.plot(*zip(*wall_evals), ls="none", marker="o", ms=4, mfc="none", color=line.get_color())
     wall_ax.set_xlabel("wall time [h] (evaluations excluded)")
@@ -265,9 +314,12 @@ def plot(result: dict, path: Path) -> None:
     legend_rows = -(-len(result["runs"]) // columns)
     helped = any(r.get("balance_assist") for run in result["runs"] for r in run["records"])
     evaluated = any(r.get("eval") for run in result["runs"] for r in run["records"])
-    fig.suptitle(f"{result['arch']}, modes: {result['modes'] or 'recipe default'}"
-                 + (" (dashed: with the balance assist)" if helped else "")
-                 + (" (o: evaluated without it, deterministic)" if evaluated else ""), fontsize=10)
+    fig.suptitle(
+        f"{result['arch']}, modes: {result['modes'] or 'recipe default'}"
+        + (" (dashed: with the balance assist)" if helped else "")
+        + (" (o: evaluated without it, deterministic)" if evaluated else ""),
+        fontsize=10,
+    )
     fig.tight_layout(rect=(0, 0.06 * legend_rows + 0.02, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -277,8 +329,7 @@ def print_thresholds(result: dict) -> None:
     for run in result["runs"]:
         last = run["records"][-1] if run["records"] else {"frames": 0, "wall_s": 0.0}
         state = "complete" if run["complete"] else "STOPPED EARLY"
-        print(f"\n{run['recipe']} seed {run['seed']}: {last['frames']} frames in "
-              f"{last['wall_s']:.0f} s ({state})")
+        print(f"\n{run['recipe']} seed {run['seed']}: {last['frames']} frames in {last['wall_s']:.0f} s ({state})")
         for name, hit in run.get("thresholds", thresholds(run["records"])).items():
             where = "not reached" if hit["frames"] is None else f"{hit['frames']} frames, {hit['wall_s']:.0f} s"
             print(f"  {name:24s} {where}")
@@ -308,16 +359,23 @@ _QUIET_OVERRIDES = ("torch_threads=", "env.num_threads=")
 
 def run_label(result: dict, run: dict) -> str:
     """recipe, seed and the --set overrides that tell probes of one recipe apart."""
-    sets = [o.replace("task.balance_assist.", "assist.") for o in result.get("extra_overrides", [])
-            if not o.startswith(_QUIET_OVERRIDES)]
+    sets = [
+        o.replace("task.balance_assist.", "assist.")
+        for o in result.get("extra_overrides", [])
+        if not o.startswith(_QUIET_OVERRIDES)
+    ]
     return " ".join([f"{run['recipe']} s{run['seed']}", *sets])
 
 
 def markdown_table(paths: list[Path]) -> str:
     """Frames and wall time to each threshold, one row per run of the given learning.json files."""
-    names = [f"episode_length>={n}" for n in LENGTH_THRESHOLDS] + [f"footsteps_reached>={n}" for n in FOOTSTEP_THRESHOLDS]
-    lines = ["| recipe | seed | --set | frames run | wall [s] | final length | " + " | ".join(names) + " |",
-             "|---" * (6 + len(names)) + "|"]
+    names = [f"episode_length>={n}" for n in LENGTH_THRESHOLDS] + [
+        f"footsteps_reached>={n}" for n in FOOTSTEP_THRESHOLDS
+    ]
+    lines = [
+        "| recipe | seed | --set | frames run | wall [s] | final length | " + " | ".join(names) + " |",
+        "|---" * (6 + len(names)) + "|",
+    ]
     for path in paths:
         result = json.loads(Path(path).read_text())
         sets = [o for o in result.get("extra_overrides", []) if not o.startswith(_QUIET_OVERRIDES)]
@@ -325,10 +383,16 @@ def markdown_table(paths: list[Path]) -> str:
             rec = run["records"]
             last = rec[-1] if rec else {"frames": 0, "wall_s": 0.0, "episode_length": math.nan}
             hits = thresholds(rec)
-            cells = ["-" if hits[n]["frames"] is None else f"{hits[n]['frames']:,} ({hits[n]['wall_s']:.0f} s)" for n in names]
+            cells = [
+                "-" if hits[n]["frames"] is None else f"{hits[n]['frames']:,} ({hits[n]['wall_s']:.0f} s)"
+                for n in names
+            ]
             state = "" if run["complete"] else " (stopped)"
-            lines.append(f"| {run['recipe']} | {run['seed']} | {' '.join(sets) or '-'} | {last['frames']:,}{state} | {last['wall_s']:.0f} | "
-                         f"{last['episode_length']:.1f} | " + " | ".join(cells) + " |")
+            lines.append(
+                f"| {run['recipe']} | {run['seed']} | {' '.join(sets) or '-'} | {last['frames']:,}{state} | "
+                f"{last['wall_s']:.0f} | "
+                f"{last['episode_length']:.1f} | " + " | ".join(cells) + " |"
+            )
     return "\n".join(lines) + "\n\n" + equal_wall_table(paths)
 
 
@@ -347,18 +411,27 @@ def equal_wall_table(paths: list[Path]) -> str:
     if not runs:
         return ""
     wall = min(run["records"][-1]["wall_s"] for _, run in runs)
-    lines = [f"At equal wall time, {wall:.0f} s (the shortest run's):", "",
-             "| run | frames | length | last eval length (frames) | median load |", "|---|---|---|---|---|"]
+    lines = [
+        f"At equal wall time, {wall:.0f} s (the shortest run's):",
+        "",
+        "| run | frames | length | last eval length (frames) | median load |",
+        "|---|---|---|---|---|",
+    ]
     for result, run in runs:
         rec, ev = _at_wall(run["records"], wall)
         if rec is None:  # its first batch took longer than that
             lines.append(f"| {run_label(result, run)} | 0 | - | - | - |")
             continue
         loads = [r["load1"] for r in run["records"] if r.get("load1") is not None]
-        ev_text = "-" if ev is None else (
-            f"{statistics.fmean(e['episode_length'] for e in ev['eval'].values()):.1f} ({ev['frames']:,})")
+        ev_text = (
+            "-"
+            if ev is None
+            else (f"{statistics.fmean(e['episode_length'] for e in ev['eval'].values()):.1f} ({ev['frames']:,})")
+        )
         load = f"{statistics.median(loads):.1f}" if loads else "-"
-        lines.append(f"| {run_label(result, run)} | {rec['frames']:,} | {rec['episode_length']:.1f} | {ev_text} | {load} |")
+        lines.append(
+            f"| {run_label(result, run)} | {rec['frames']:,} | {rec['episode_length']:.1f} | {ev_text} | {load} |"
+        )
     return "\n".join(lines)
 
 
@@ -372,17 +445,26 @@ def main(argv=None) -> dict:
     group.add_argument("--recipe", default="fast", help="experiment overlay to train")
     group.add_argument("--compare", help="comma-separated recipes, run at equal frames and seeds")
     parser.add_argument("--arch", default="simple")
-    parser.add_argument("--modes", default="standing",
-                        help="walking modes: standing | forward:0.5,standing:0.5 | '' for the recipe's")
+    parser.add_argument(
+        "--modes", default="standing", help="walking modes: standing | forward:0.5,standing:0.5 | '' for the recipe's"
+    )
     parser.add_argument("--frames", type=int, default=3_000_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
-    parser.add_argument("--set", dest="extra", action="append", default=[],
-                        help="a further Hydra override, for probes (repeatable)")
+    parser.add_argument(
+        "--set", dest="extra", action="append", default=[], help="a further Hydra override, for probes (repeatable)"
+    )
     parser.add_argument("--out", type=Path, default=None, help="output folder (default runs/learning/<time>)")
-    parser.add_argument("--table", type=Path, nargs="+", help="print the markdown table of these learning.json files and exit")
+    parser.add_argument(
+        "--table", type=Path, nargs="+", help="print the markdown table of these learning.json files and exit"
+    )
     parser.add_argument("--plot", type=Path, help="with --table: also plot them all into this PNG")
-    parser.add_argument("--eval-every", type=int, default=0, metavar="FRAMES",
-                        help="evaluate the policy without the balance assist every FRAMES frames (0: never)")
+    parser.add_argument(
+        "--eval-every",
+        type=int,
+        default=0,
+        metavar="FRAMES",
+        help="evaluate the policy without the balance assist every FRAMES frames (0: never)",
+    )
     parser.add_argument("--eval-episodes", type=int, default=16, help="episodes per mode of each --eval-every")
     args = parser.parse_args(argv)
     if args.eval_every < 0 or args.eval_episodes < 1:
@@ -400,10 +482,20 @@ def main(argv=None) -> dict:
     out = args.out or ROOT / "runs" / "learning" / datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     out.mkdir(parents=True, exist_ok=True)
     extra = mode_overrides(args.modes) + list(args.extra)
-    result = {"recipes": recipes, "arch": args.arch, "modes": args.modes, "frames": args.frames,
-              "seeds": args.seeds, "extra_overrides": list(args.extra), "machine": machine(),
-              "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
-              "commit": commit(), "started": datetime.now(timezone.utc).isoformat(), "runs": []}
+    result = {
+        "recipes": recipes,
+        "arch": args.arch,
+        "modes": args.modes,
+        "frames": args.frames,
+        "seeds": args.seeds,
+        "extra_overrides": list(args.extra),
+        "machine": machine(),
+        "eval_every": args.eval_every,
+        "eval_episodes": args.eval_episodes,
+        "commit": commit(),
+        "started": datetime.now(timezone.utc).isoformat(),
+        "runs": [],
+    }
     json_path, png_path = out / "learning.json", out / "learning.png"
 
     def save(_run=None) -> None:
@@ -412,24 +504,44 @@ def main(argv=None) -> dict:
         os.replace(tmp, json_path)
         rec = _run["records"][-1] if _run and _run["records"] else None
         if rec is not None:
-            print(f"[{_run['recipe']} s{_run['seed']}] {rec['frames']:>9d} frames {rec['wall_s']:7.0f} s  "
-                  f"len {rec['episode_length']:6.1f} (batch {rec['batch_episode_length']:6.1f})  "
-                  f"fall {_num(rec.get('fall_rate')):.2f}  steps {_num(rec.get('footsteps_reached')):.2f}  "
-                  f"reward {rec['reward']:.3f}  "
-                  + (f"q {_num(rec.get('q_mean')):.2f}  alpha {_num(rec.get('alpha')):.4f}  "
-                     f"entropy {_num(rec.get('entropy')):.1f}" if rec.get("alpha") is not None
-                     else f"std {_num(rec.get('action_std')):.3f}  kl {_num(rec.get('kl')):.3f}")
-                  + f"  load {os.getloadavg()[0]:.1f}"
-                  + (f"  assist {rec['balance_assist']:.2f}" if rec.get("balance_assist") else "")
-                  + "".join(f"  eval {mode}: len {e['episode_length']:.1f} steps {e['footsteps_reached']:.2f}"
-                            for mode, e in rec.get("eval", {}).items()), flush=True)
+            print(
+                f"[{_run['recipe']} s{_run['seed']}] {rec['frames']:>9d} frames {rec['wall_s']:7.0f} s  "
+                f"len {rec['episode_length']:6.1f} (batch {rec['batch_episode_length']:6.1f})  "
+                f"fall {_num(rec.get('fall_rate')):.2f}  steps {_num(rec.get('footsteps_reached')):.2f}  "
+                f"reward {rec['reward']:.3f}  "
+                + (
+                    f"q {_num(rec.get('q_mean')):.2f}  alpha {_num(rec.get('alpha')):.4f}  "
+                    f"entropy {_num(rec.get('entropy')):.1f}"
+                    if rec.get("alpha") is not None
+                    else f"std {_num(rec.get('action_std')):.3f}  kl {_num(rec.get('kl')):.3f}"
+                )
+                + f"  load {os.getloadavg()[0]:.1f}"
+                + (f"  assist {rec['balance_assist']:.2f}" if rec.get("balance_assist") else "")
+                + "".join(
+                    f"  eval {mode}: len {e['episode_length']:.1f} steps {e['footsteps_reached']:.2f}"
+                    for mode, e in rec.get("eval", {}).items()
+                ),
+                flush=True,
+            )
 
-    print(f"learning benchmark: {recipes} x seeds {args.seeds}, {args.frames} frames, arch={args.arch}, "
-          f"modes={args.modes!r}, extra={args.extra}; load {result['machine']['loadavg_start']}; out {out}")
+    print(
+        f"learning benchmark: {recipes} x seeds {args.seeds}, {args.frames} frames, arch={args.arch}, "
+        f"modes={args.modes!r}, extra={args.extra}; load {result['machine']['loadavg_start']}; out {out}"
+    )
     for seed in args.seeds:
         for recipe in recipes:
-            run_one(recipe, args.arch, args.frames, seed, extra, out / f"{recipe}-s{seed}",
-                    result["runs"], save, eval_every=args.eval_every, eval_episodes=args.eval_episodes)
+            run_one(
+                recipe,
+                args.arch,
+                args.frames,
+                seed,
+                extra,
+                out / f"{recipe}-s{seed}",
+                result["runs"],
+                save,
+                eval_every=args.eval_every,
+                eval_episodes=args.eval_episodes,
+            )
             plot(result, png_path)
     result["machine"]["loadavg_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
     save()

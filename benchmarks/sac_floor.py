@@ -2,10 +2,11 @@
 
 The same math and sizes as footsteps.learners.sac at critic_type=mlp, written the way a
 hand-rolled SAC would be, with no TensorDict, vmap or loss module: an observation norm, a
-TanhNormal actor (biased-softplus std), `num_critics` separate critic MLPs (LayerNorm after each hidden
-Linear when `layernorm`, as critic_type=layernorm) and their target copies; one step = critic loss (min over the target critics of Q(s', a') - alpha log pi, masked
-by terminated) -> Adam; actor loss with the critics frozen -> Adam; alpha loss -> Adam; Polyak
-update by torch._foreach_lerp_. Every step updates the actor (policy_delay 1).
+TanhNormal actor (biased-softplus std), `num_critics` separate critic MLPs (LayerNorm after each
+hidden Linear when `layernorm`, as critic_type=layernorm) and their target copies; one step =
+critic loss (min over the target critics of Q(s', a') - alpha log pi, masked by terminated) -> Adam;
+actor loss with the critics frozen -> Adam; alpha loss -> Adam; Polyak update by
+torch._foreach_lerp_. Every step updates the actor (policy_delay 1).
 """
 
 from __future__ import annotations
@@ -26,9 +27,19 @@ def mlp(inp: int, out: int, hidden: list[int], layernorm: bool = False) -> nn.Se
 
 
 class PlainSAC:
-    def __init__(self, obs: int, act: int, hidden: list[int], critic_hidden: list[int], num_critics: int = 2,
-                 lr: float = 3e-4, gamma: float = 0.99, tau: float = 0.005, fused: bool = False,
-                 layernorm: bool = False):
+    def __init__(
+        self,
+        obs: int,
+        act: int,
+        hidden: list[int],
+        critic_hidden: list[int],
+        num_critics: int = 2,
+        lr: float = 3e-4,
+        gamma: float = 0.99,
+        tau: float = 0.005,
+        fused: bool = False,
+        layernorm: bool = False,
+    ):
         self.act, self.gamma, self.tau = act, gamma, tau
         self.mean, self.std = torch.zeros(obs), torch.ones(obs)
         self.actor = mlp(obs, 2 * act, hidden)
@@ -90,6 +101,10 @@ class PlainSAC:
 
 
 def random_batch(n: int, obs: int, act: int) -> dict:
-    return {"observation": torch.randn(n, obs), "action": torch.rand(n, act) * 2 - 1,
-            "next_observation": torch.randn(n, obs), "reward": torch.randn(n),
-            "terminated": torch.rand(n) < 0.05}
+    return {
+        "observation": torch.randn(n, obs),
+        "action": torch.rand(n, act) * 2 - 1,
+        "next_observation": torch.randn(n, obs),
+        "reward": torch.randn(n),
+        "terminated": torch.rand(n) < 0.05,
+    }

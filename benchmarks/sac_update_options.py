@@ -27,7 +27,6 @@ for p in (ROOT, ROOT / "benchmarks"):
         sys.path.insert(0, str(p))
 
 import torch  # noqa: E402
-
 from sac_floor import PlainSAC, random_batch  # noqa: E402
 
 OPTIONS = {
@@ -49,9 +48,19 @@ def sac_config(overrides: list[str]):
 
     register_configs()
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return OmegaConf.to_object(compose("config", overrides=[
-            "algo=sac", "experiment=paper", "logger=none", "env.num_envs=1", "algo.buffer_size=100000",
-            *overrides]))
+        return OmegaConf.to_object(
+            compose(
+                "config",
+                overrides=[
+                    "algo=sac",
+                    "experiment=paper",
+                    "logger=none",
+                    "env.num_envs=1",
+                    "algo.buffer_size=100000",
+                    *overrides,
+                ],
+            )
+        )
 
 
 def fill(learner, n: int) -> None:
@@ -60,11 +69,19 @@ def fill(learner, n: int) -> None:
     obs = learner.obs_norm.stats.mean.shape[0]
     act = learner.actor_params[-1].shape[0] // 2
     b = random_batch(n, obs, act)
-    learner.replay.extend(TensorDict({
-        "observation": b["observation"], "action": b["action"],
-        ("next", "observation"): b["next_observation"], ("next", "reward"): b["reward"][:, None],
-        ("next", "terminated"): b["terminated"][:, None], ("next", "done"): b["terminated"][:, None],
-    }, batch_size=[n]))
+    learner.replay.extend(
+        TensorDict(
+            {
+                "observation": b["observation"],
+                "action": b["action"],
+                ("next", "observation"): b["next_observation"],
+                ("next", "reward"): b["reward"][:, None],
+                ("next", "terminated"): b["terminated"][:, None],
+                ("next", "done"): b["terminated"][:, None],
+            },
+            batch_size=[n],
+        )
+    )
 
 
 class LearnerStep:
@@ -117,8 +134,11 @@ def main(argv=None):
         torch.set_num_threads(threads)
         for bs in args.batch_size:
             contenders = [LearnerStep(n, [*OPTIONS[n], f"algo.batch_size={bs}"], env_cache) for n in args.options]
-            contenders += [FloorStep(contenders[0].sizes), FloorStep(contenders[0].sizes, fused=True),
-                           FloorStep(contenders[0].sizes, layernorm=True)]
+            contenders += [
+                FloorStep(contenders[0].sizes),
+                FloorStep(contenders[0].sizes, fused=True),
+                FloorStep(contenders[0].sizes, layernorm=True),
+            ]
             for c in contenders:  # warm-up (and compilation)
                 t = time.perf_counter()
                 for _ in range(3):
@@ -129,8 +149,10 @@ def main(argv=None):
                 for c in contenders:
                     times[c.name].append(time_steps(c, args.steps))
             floor = statistics.median(times["plain PyTorch floor"])
-            print(f"\n{threads} thread(s), batch {bs}, actor {contenders[0].sizes[1]}, critics "
-                  f"{contenders[0].sizes[3]} x {contenders[0].sizes[2]}")
+            print(
+                f"\n{threads} thread(s), batch {bs}, actor {contenders[0].sizes[1]}, critics "
+                f"{contenders[0].sizes[3]} x {contenders[0].sizes[2]}"
+            )
             print(f"{'contender':<24} {'ms/step':>8} {'steps/s':>8} {'floor/ours':>10} {'warm-up s':>9}")
             for c in contenders:
                 ms = statistics.median(times[c.name]) * 1e3

@@ -35,9 +35,11 @@ from footsteps.task.planner import PlannerConfig  # noqa: E402
 
 # (name, action offset, action std): the thesis's initial policy (mid-range targets, N(0, 0.5)),
 # and stand-offset policies with the noise of experiment=fast and twice that.
-DISTRIBUTIONS = (("zero offset, N(0, 0.5)", "zero", 0.5),
-                 ("stand offset, N(0, 0.075)", "stand", 0.075),
-                 ("stand offset, N(0, 0.25)", "stand", 0.25))
+DISTRIBUTIONS = (
+    ("zero offset, N(0, 0.5)", "zero", 0.5),
+    ("stand offset, N(0, 0.075)", "stand", 0.075),
+    ("stand offset, N(0, 0.25)", "stand", 0.25),
+)
 
 
 def measure(offset: str, std: float, envs: int, steps: int, seed: int = 0):
@@ -81,8 +83,15 @@ def measure(offset: str, std: float, envs: int, steps: int, seed: int = 0):
         episodes_with.update(t)
     rows = []
     for (b1, b2), n in steps_with.most_common():
-        rows.append((names[b1], names[b2], tree_distance(model, b1, b2), n / max(upright_steps, 1),
-                     episodes_with[(b1, b2)] / episodes))
+        rows.append(
+            (
+                names[b1],
+                names[b2],
+                tree_distance(model, b1, b2),
+                n / max(upright_steps, 1),
+                episodes_with[(b1, b2)] / episodes,
+            )
+        )
     return rows, upright_steps, episodes
 
 

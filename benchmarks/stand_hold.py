@@ -45,19 +45,23 @@ def forward_lean(base) -> np.ndarray:
     return np.array(lean)
 
 
-def hold(num_envs: int, steps: int, targets: str, seed: int, feedback=None,
-         assist=(0.0, 0.0)) -> tuple[list[int], float]:
+def hold(
+    num_envs: int, steps: int, targets: str, seed: int, feedback=None, assist=(0.0, 0.0)
+) -> tuple[list[int], float]:
     always = float("inf")
-    task = TaskConfig(planner=PlannerConfig(mode_probs={"standing": 1.0}),
-                      balance_assist=BalanceAssist(*assist, hold_frames=always, end_frames=always))
+    task = TaskConfig(
+        planner=PlannerConfig(mode_probs={"standing": 1.0}),
+        balance_assist=BalanceAssist(*assist, hold_frames=always, end_frames=always),
+    )
     env = make_env(EnvConfig(num_envs=num_envs, num_threads=1), task, seed=seed)
     try:
         base = env.base_env
         action = base.stand_targets() if targets == "compensated" else own_angle_targets(base)
         action = np.tile(action, (num_envs, 1))
         model = base.hm.model
-        ankles = [int(np.flatnonzero(base.hm.joint_qpos_adr == model.joint(f"walker/{s}footrx").qposadr[0])[0])
-                  for s in "lr"]
+        ankles = [
+            int(np.flatnonzero(base.hm.joint_qpos_adr == model.joint(f"walker/{s}footrx").qposadr[0])[0]) for s in "lr"
+        ]
         td = env.reset()
         previous = forward_lean(base)
         start = np.array([d.qpos[base.hm.joint_qpos_adr] for d in base.physics.datas])
@@ -105,8 +109,10 @@ def main() -> None:
         if assist is not None:
             targets = f"+assist {assist[0]:g}/{assist[1]:g}"
         ended = ended or [args.steps]
-        print(f"{targets:12s} episodes {len(ended):4d}  steps up mean {np.mean(ended):6.1f} "
-              f"(min {min(ended)}, max {max(ended)})  largest joint drift after 20 steps {drift:.3f} rad")
+        print(
+            f"{targets:12s} episodes {len(ended):4d}  steps up mean {np.mean(ended):6.1f} "
+            f"(min {min(ended)}, max {max(ended)})  largest joint drift after 20 steps {drift:.3f} rad"
+        )
 
 
 if __name__ == "__main__":

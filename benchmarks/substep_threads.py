@@ -25,7 +25,6 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-
 from composer_baseline import standing_state  # noqa: E402  (puts the repository on sys.path)
 
 
@@ -78,6 +77,7 @@ def main(argv=None) -> None:
             else:
                 for f in [pool.submit(chunk, c) for c in chunks]:
                     f.result()
+
         return step
 
     def rollout_contender(threads, write_back):
@@ -90,12 +90,23 @@ def main(argv=None) -> None:
                 mujoco.mj_getState(model, d, controls[i, 0], ctrl_spec)
                 warmstart[i] = d.qacc_warmstart
             controls[:, 1:] = controls[:, :1]
-            rollout.rollout(models, scratch, state0, controls, control_spec=ctrl_spec, nstep=substeps,
-                            initial_warmstart=warmstart, state=out_state, sensordata=out_sensors,
-                            persistent_pool=True, skip_checks=True)
+            rollout.rollout(
+                models,
+                scratch,
+                state0,
+                controls,
+                control_spec=ctrl_spec,
+                nstep=substeps,
+                initial_warmstart=warmstart,
+                state=out_state,
+                sensordata=out_sensors,
+                persistent_pool=True,
+                skip_checks=True,
+            )
             if write_back:
                 for i, d in enumerate(datas):
                     mujoco.mj_setState(model, d, out_state[i, -1], state_spec)
+
         return step
 
     contenders = {}
@@ -118,12 +129,16 @@ def main(argv=None) -> None:
         for name, step in contenders.items():
             results[name].append(rate(step))
     rollout.shutdown_persistent_pool()
-    print(f"physics-only, {n} envs x {substeps} substeps per control step, {args.rounds} interleaved "
-          f"rounds x {args.seconds:g} s; load average {load:.2f} at start, "
-          f"{os.getloadavg()[0]:.2f} at the end (1 min)")
+    print(
+        f"physics-only, {n} envs x {substeps} substeps per control step, {args.rounds} interleaved "
+        f"rounds x {args.seconds:g} s; load average {load:.2f} at start, "
+        f"{os.getloadavg()[0]:.2f} at the end (1 min)"
+    )
     for name, rates in results.items():
-        print(f"{name:<34} {statistics.median(rates):9,.0f} control steps/s  "
-              f"(rounds: {', '.join(f'{r:,.0f}' for r in rates)})")
+        print(
+            f"{name:<34} {statistics.median(rates):9,.0f} control steps/s  "
+            f"(rounds: {', '.join(f'{r:,.0f}' for r in rates)})"
+        )
     one = {kind: statistics.median(results[f"{kind} 1 thread(s)"]) for kind in ("pool", "rollout")}
     if args.threads > 1:
         for kind in ("pool", "rollout"):

@@ -59,8 +59,6 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 warnings.filterwarnings("ignore", message=".*DISPLAY.*")  # glfw, imported by dm_control
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 warnings.filterwarnings("ignore", category=FutureWarning)
@@ -121,7 +119,7 @@ class RoundRobin:
 
     def _advance(self, name: str) -> None:
         i = self.names.index(name)
-        following = self.names[i + 1:] + self.names[: i + 1]
+        following = self.names[i + 1 :] + self.names[: i + 1]
         self.turn = next((n for n in following if n in self.active), None)
         self.cond.notify_all()
 
@@ -148,8 +146,7 @@ class NoStop:  # Trainer.train's stop flag (StopRequest needs the main thread fo
 def make_decoder_checkpoint(folder: Path) -> Path:
     from footsteps.decoders.testing import write_mocapact_checkpoint
 
-    path, _ = write_mocapact_checkpoint(folder / "locomotion_like.ckpt", embed_size=20,
-                                        hidden_sizes=(1024, 1024, 1024))
+    path, _ = write_mocapact_checkpoint(folder / "locomotion_like.ckpt", embed_size=20, hidden_sizes=(1024, 1024, 1024))
     return path
 
 
@@ -199,8 +196,12 @@ class Ours:
 
         def log_and_hand_over(metrics, step, **kwargs):  # kwargs: the training videos
             log(metrics, step, **kwargs)
-            self.result.add(self.cfg.algo.frames_per_batch, metrics["time/collect_s"],
-                            metrics["time/update_s"], int(metrics.get("train/episodes", 0)))
+            self.result.add(
+                self.cfg.algo.frames_per_batch,
+                metrics["time/collect_s"],
+                metrics["time/update_s"],
+                int(metrics.get("train/episodes", 0)),
+            )
             turns.handover(self.name)  # the Trainer starts its next collection clock after this
 
         self.trainer.logger.log = log_and_hand_over
@@ -232,15 +233,17 @@ def tutorial_env(base, obs_init_steps: int):
     from torchrl.envs import CatTensors, Compose, DoubleToFloat, ObservationNorm, StepCounter, TransformedEnv
 
     keys = [k for k in base.observation_spec.keys() if isinstance(k, str)]
-    env = TransformedEnv(base, Compose(
-        DoubleToFloat(),
-        CatTensors(in_keys=keys, out_key="observation", del_keys=True),
-        ObservationNorm(in_keys=["observation"]),
-        StepCounter(),
-    ))
+    env = TransformedEnv(
+        base,
+        Compose(
+            DoubleToFloat(),
+            CatTensors(in_keys=keys, out_key="observation", del_keys=True),
+            ObservationNorm(in_keys=["observation"]),
+            StepCounter(),
+        ),
+    )
     batched = len(env.batch_size)  # 0 for one env, 1 for a ParallelEnv: [workers, time, obs]
-    env.transform[2].init_stats(num_iter=obs_init_steps, reduce_dim=(0, 1) if batched else 0,
-                                cat_dim=batched)
+    env.transform[2].init_stats(num_iter=obs_init_steps, reduce_dim=(0, 1) if batched else 0, cat_dim=batched)
     return env
 
 
@@ -254,8 +257,9 @@ def tutorial_modules(env, hidden: list[int]):
     act = env.action_spec.shape[-1]
     low = env.action_spec.space.low.reshape(-1, act)[0]  # one env's box (ParallelEnv: batched spec)
     high = env.action_spec.space.high.reshape(-1, act)[0]
-    actor_net = nn.Sequential(MLP(in_features=obs, out_features=2 * act, num_cells=hidden,
-                                  activation_class=nn.Tanh), NormalParamExtractor())
+    actor_net = nn.Sequential(
+        MLP(in_features=obs, out_features=2 * act, num_cells=hidden, activation_class=nn.Tanh), NormalParamExtractor()
+    )
     policy = ProbabilisticActor(
         TensorDictModule(actor_net, in_keys=["observation"], out_keys=["loc", "scale"]),
         spec=env.action_spec,
@@ -264,8 +268,9 @@ def tutorial_modules(env, hidden: list[int]):
         distribution_kwargs={"low": low, "high": high},
         return_log_prob=True,
     )
-    value = ValueOperator(MLP(in_features=obs, out_features=1, num_cells=hidden, activation_class=nn.Tanh),
-                          in_keys=["observation"])
+    value = ValueOperator(
+        MLP(in_features=obs, out_features=1, num_cells=hidden, activation_class=nn.Tanh), in_keys=["observation"]
+    )
     with torch.no_grad():  # as the tutorial does, to initialize (and check) both modules
         td = env.reset()
         policy(td)
@@ -292,21 +297,33 @@ class Baseline:
         if parallel:
             # num_threads: keep this process's torch threads (ParallelEnv would lower them), so
             # its update runs on as many threads as the others'.
-            base = ParallelEnv(parallel, composer_worker, create_env_kwargs={"state": state},
-                               mp_start_method="spawn", num_threads=threads)
+            base = ParallelEnv(
+                parallel,
+                composer_worker,
+                create_env_kwargs={"state": state},
+                mp_start_method="spawn",
+                num_threads=threads,
+            )
         else:
             base = make_composer_torchrl(state)
         self.env = tutorial_env(base, args.obs_init_steps)
         torch.set_num_threads(threads)
         self.policy, value = tutorial_modules(self.env, [args.hidden] * 3)
         fpb = args.frames_per_batch
-        self.collector = Collector(self.env, self.policy, frames_per_batch=fpb,
-                                   total_frames=fpb * args.rounds, split_trajs=False)
+        self.collector = Collector(
+            self.env, self.policy, frames_per_batch=fpb, total_frames=fpb * args.rounds, split_trajs=False
+        )
         self.buffer = ReplayBuffer(storage=LazyTensorStorage(max_size=fpb), sampler=SamplerWithoutReplacement())
         self.advantage = GAE(gamma=0.99, lmbda=0.95, value_network=value, average_gae=True)
-        self.loss = ClipPPOLoss(actor_network=self.policy, critic_network=value, clip_epsilon=0.2,
-                                entropy_bonus=False, entropy_coeff=0.0, critic_coeff=1.0,
-                                loss_critic_type="smooth_l1")
+        self.loss = ClipPPOLoss(
+            actor_network=self.policy,
+            critic_network=value,
+            clip_epsilon=0.2,
+            entropy_bonus=False,
+            entropy_coeff=0.0,
+            critic_coeff=1.0,
+            loss_critic_type="smooth_l1",
+        )
         self.optim = torch.optim.Adam(self.loss.parameters(), 1e-4)
         self.result.build_s = time.perf_counter() - start
         self.result.note = f"ParallelEnv({parallel})" if parallel else "1 env"
@@ -376,9 +393,17 @@ def sac_config(arch: str, args, decoder: Path | None):
     from footsteps.config import register_configs
 
     register_configs()
-    overrides = [f"arch={arch}", "algo=sac", "experiment=paper", "logger=none", f"env.num_envs={args.num_envs}",
-                 f"algo.frames_per_batch={args.frames_per_batch}", "algo.warmup_frames=0",
-                 f"torch_threads={args.torch_threads}", *args.sac_overrides]
+    overrides = [
+        f"arch={arch}",
+        "algo=sac",
+        "experiment=paper",
+        "logger=none",
+        f"env.num_envs={args.num_envs}",
+        f"algo.frames_per_batch={args.frames_per_batch}",
+        "algo.warmup_frames=0",
+        f"torch_threads={args.torch_threads}",
+        *args.sac_overrides,
+    ]
     if decoder is not None:
         overrides.append(f"decoder.checkpoint={decoder}")
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
@@ -389,11 +414,11 @@ def run_sac(args) -> None:
     import statistics
 
     import torch
+    from sac_floor import PlainSAC, random_batch
     from torchrl.collectors import Collector
 
     from footsteps.learners import make_learner
     from footsteps.training.builders import make_env
-    from sac_floor import PlainSAC, random_batch
 
     torch.set_num_threads(args.torch_threads)
     with tempfile.TemporaryDirectory(prefix="train_throughput_sac_") as tmp:
@@ -405,18 +430,30 @@ def run_sac(args) -> None:
             learner = make_learner(cfg, env)
             obs = env.observation_spec["observation"].shape[-1]
             act = env.action_spec.shape[-1]
-            floor = PlainSAC(obs, act, algo.hidden_sizes, algo.critic_hidden_sizes, algo.num_critics,
-                             layernorm=algo.critic_type == "layernorm")
+            floor = PlainSAC(
+                obs,
+                act,
+                algo.hidden_sizes,
+                algo.critic_hidden_sizes,
+                algo.num_critics,
+                layernorm=algo.critic_type == "layernorm",
+            )
             floor_batch = random_batch(algo.batch_size, obs, act)
             for _ in range(3):
                 floor.step(floor_batch)
-            collector = Collector(env, learner.policy, frames_per_batch=algo.frames_per_batch,
-                                  total_frames=algo.frames_per_batch * (args.rounds + 1))
-            print(f"\nSAC arch={arch}: variant {algo.variant}, critic {algo.critic_type} {algo.num_critics} x "
-                  f"{algo.critic_hidden_sizes}, actor {algo.hidden_sizes}, batch {algo.batch_size}, utd "
-                  f"{algo.utd_ratio}, {cfg.env.num_envs} envs, {algo.frames_per_batch} frames per batch, "
-                  f"fused_adam {algo.fused_adam}, compile {algo.compile}, critic_vmap {algo.critic_vmap}, "
-                  f"{torch.get_num_threads()} torch thread(s); obs {obs}, action {act}")
+            collector = Collector(
+                env,
+                learner.policy,
+                frames_per_batch=algo.frames_per_batch,
+                total_frames=algo.frames_per_batch * (args.rounds + 1),
+            )
+            print(
+                f"\nSAC arch={arch}: variant {algo.variant}, critic {algo.critic_type} {algo.num_critics} x "
+                f"{algo.critic_hidden_sizes}, actor {algo.hidden_sizes}, batch {algo.batch_size}, utd "
+                f"{algo.utd_ratio}, {cfg.env.num_envs} envs, {algo.frames_per_batch} frames per batch, "
+                f"fused_adam {algo.fused_adam}, compile {algo.compile}, critic_vmap {algo.critic_vmap}, "
+                f"{torch.get_num_threads()} torch thread(s); obs {obs}, action {act}"
+            )
             rows, frames, collect_s, update_s = [], 0, 0.0, 0.0
             start = time.perf_counter()
             try:
@@ -437,20 +474,26 @@ def run_sac(args) -> None:
                         frames += batch.numel()
                         collect_s += collect
                         update_s += update
-                        print(f"  round {i}: {ours:6.1f} gradient steps/s, floor {floor_rate:6.1f}, "
-                              f"ours / floor {ours / floor_rate:.2f}; collect {collect:.1f} s, update {update:.1f} s",
-                              flush=True)
+                        print(
+                            f"  round {i}: {ours:6.1f} gradient steps/s, floor {floor_rate:6.1f}, "
+                            f"ours / floor {ours / floor_rate:.2f}; collect {collect:.1f} s, update {update:.1f} s",
+                            flush=True,
+                        )
                     start = time.perf_counter()
             finally:
                 collector.shutdown()
                 env.close()
             ratios = [o / f for o, f in rows]
-            print(f"  arch={arch}: {statistics.median(o for o, _ in rows):.1f} gradient steps/s (median of rounds), "
-                  f"floor {statistics.median(f for _, f in rows):.1f}; ours / floor median "
-                  f"{statistics.median(ratios):.2f} (rounds {', '.join(f'{r:.2f}' for r in ratios)})  target >= 0.8: "
-                  f"{'met' if statistics.median(ratios) >= 0.8 else 'NOT met'}")
-            print(f"  frames/s end to end {frames / (collect_s + update_s):.0f} (collect {frames / collect_s:.0f} f/s, "
-                  f"update {frames / update_s:.0f} f/s at utd {algo.utd_ratio})")
+            print(
+                f"  arch={arch}: {statistics.median(o for o, _ in rows):.1f} gradient steps/s (median of rounds), "
+                f"floor {statistics.median(f for _, f in rows):.1f}; ours / floor median "
+                f"{statistics.median(ratios):.2f} (rounds {', '.join(f'{r:.2f}' for r in ratios)})  target >= 0.8: "
+                f"{'met' if statistics.median(ratios) >= 0.8 else 'NOT met'}"
+            )
+            print(
+                f"  frames/s end to end {frames / (collect_s + update_s):.0f} (collect {frames / collect_s:.0f} f/s, "
+                f"update {frames / update_s:.0f} f/s at utd {algo.utd_ratio})"
+            )
 
 
 # -------------------------------------------------------------------------------------------------
@@ -463,17 +506,29 @@ def main(argv=None) -> None:
     p.add_argument("--minibatch", type=int, default=None, help="default = frames per batch")
     p.add_argument("--epochs", type=int, default=4)
     p.add_argument("--num-envs", type=int, default=64, help="our batched envs (experiment=paper: 64)")
-    p.add_argument("--rounds", type=int, default=None,
-                   help="updates per contender, taken in turns (default 2, quick 1)")
+    p.add_argument(
+        "--rounds", type=int, default=None, help="updates per contender, taken in turns (default 2, quick 1)"
+    )
     p.add_argument("--hidden", type=int, default=1024, help="MLP width (3 layers)")
-    p.add_argument("--obs-init-steps", type=int, default=None,
-                   help="baseline ObservationNorm.init_stats steps (default 200, quick 50), not timed")
+    p.add_argument(
+        "--obs-init-steps",
+        type=int,
+        default=None,
+        help="baseline ObservationNorm.init_stats steps (default 200, quick 50), not timed",
+    )
     p.add_argument("--archs", nargs="+", default=["simple", "locomotion"])
-    p.add_argument("--parallel", action="store_true",
-                   help="also the baseline on TorchRL's ParallelEnv of 2 composer envs")
-    p.add_argument("--algo", choices=["ppo", "sac"], default="ppo",
-                   help="sac: SAC gradient steps/s beside the plain-PyTorch floor (see above)")
-    p.add_argument("--sac-overrides", nargs="*", default=[], help="--algo sac: Hydra overrides, e.g. algo.batch_size=512")
+    p.add_argument(
+        "--parallel", action="store_true", help="also the baseline on TorchRL's ParallelEnv of 2 composer envs"
+    )
+    p.add_argument(
+        "--algo",
+        choices=["ppo", "sac"],
+        default="ppo",
+        help="sac: SAC gradient steps/s beside the plain-PyTorch floor (see above)",
+    )
+    p.add_argument(
+        "--sac-overrides", nargs="*", default=[], help="--algo sac: Hydra overrides, e.g. algo.batch_size=512"
+    )
     p.add_argument("--torch-threads", type=int, default=1, help="--algo sac: torch threads (default 1)")
     args = p.parse_args(argv)
     if args.algo == "sac":
@@ -503,19 +558,25 @@ def main(argv=None) -> None:
     import torch
     import torchrl
 
-    print(f"train throughput: {CORES} cores, torch {torch.__version__} ({torch.get_num_threads()} threads), "
-          f"torchrl {torchrl.__version__}, mujoco {mujoco.__version__}; load average at start {load0:.2f}")
-    print(f"sizes (both sides): frames_per_batch {args.frames_per_batch:,}, minibatch {args.minibatch:,}, "
-          f"{args.epochs} epochs, actor and critic MLP 3 x {args.hidden} tanh; ours {args.num_envs} envs, "
-          f"KL early stop off; {args.rounds} round(s), one update per contender per round")
+    print(
+        f"train throughput: {CORES} cores, torch {torch.__version__} ({torch.get_num_threads()} threads), "
+        f"torchrl {torchrl.__version__}, mujoco {mujoco.__version__}; load average at start {load0:.2f}"
+    )
+    print(
+        f"sizes (both sides): frames_per_batch {args.frames_per_batch:,}, minibatch {args.minibatch:,}, "
+        f"{args.epochs} epochs, actor and critic MLP 3 x {args.hidden} tanh; ours {args.num_envs} envs, "
+        f"KL early stop off; {args.rounds} round(s), one update per contender per round"
+    )
 
     contenders = []
     with tempfile.TemporaryDirectory(prefix="train_throughput_") as tmp:
         tmp = Path(tmp)
         decoder = make_decoder_checkpoint(tmp) if any(a != "simple" for a in args.archs) else None
         _, state = standing_state()
-        print(f"DMControlWrapper(env=composer.Environment): {dmcontrol_wrapper_accepts_composer(state)}; "
-              "the baseline relaxes that check in a one-line subclass")
+        print(
+            f"DMControlWrapper(env=composer.Environment): {dmcontrol_wrapper_accepts_composer(state)}; "
+            "the baseline relaxes that check in a one-line subclass"
+        )
         baseline = Baseline("tutorial PPO, composer", args, state)
         # Order within a round: ours simple, baseline, ours locomotion, [ParallelEnv baseline].
         for i, arch in enumerate(args.archs):
@@ -532,16 +593,22 @@ def main(argv=None) -> None:
 
     results = [c.result for c in contenders]
     print()
-    header = (f"{'contender':<26} {'envs':<14} {'frames':>7} {'collect s':>9} {'update s':>9} "
-              f"{'frames/s':>9} {'collect f/s':>11} {'update f/s':>10} {'ep.len':>6}")
+    header = (
+        f"{'contender':<26} {'envs':<14} {'frames':>7} {'collect s':>9} {'update s':>9} "
+        f"{'frames/s':>9} {'collect f/s':>11} {'update f/s':>10} {'ep.len':>6}"
+    )
     print(header)
     print("-" * len(header))
     for r in results:
         ep_len = f"{r.frames / r.episodes:6.1f}" if r.episodes else f"{'-':>6}"
-        print(f"{r.name:<26} {r.note:<14} {r.frames:7d} {sum(r.collect_s):9.1f} {sum(r.update_s):9.1f} "
-              f"{r.fps:9.0f} {r.collect_fps:11.0f} {r.frames / sum(r.update_s):10.0f} {ep_len}")
-    print("frames/s = frames / (collection + update), end to end over all rounds; collect f/s and update f/s\n"
-          "are the two parts alone; ep.len = frames per ended episode (each fall resets the env)")
+        print(
+            f"{r.name:<26} {r.note:<14} {r.frames:7d} {sum(r.collect_s):9.1f} {sum(r.update_s):9.1f} "
+            f"{r.fps:9.0f} {r.collect_fps:11.0f} {r.frames / sum(r.update_s):10.0f} {ep_len}"
+        )
+    print(
+        "frames/s = frames / (collection + update), end to end over all rounds; collect f/s and update f/s\n"
+        "are the two parts alone; ep.len = frames per ended episode (each fall resets the env)"
+    )
 
     base = next(r for r in results if r.note == "1 env")
     par = [r for r in results if r.note.startswith("ParallelEnv")]
@@ -550,17 +617,22 @@ def main(argv=None) -> None:
         if not r.name.startswith("ours"):
             continue
         # The same frames per update on both sides: the ratio of a round is the ratio of times.
-        per_round = [(cb + ub) / (co + uo) for co, uo, cb, ub in
-                     zip(r.collect_s, r.update_s, base.collect_s, base.update_s)]
+        per_round = [
+            (cb + ub) / (co + uo) for co, uo, cb, ub in zip(r.collect_s, r.update_s, base.collect_s, base.update_s)
+        ]
         ratio = r.fps / base.fps
-        line = (f"{r.name} / tutorial 1 env: {ratio:5.2f}x (rounds: {', '.join(f'{x:.2f}' for x in per_round)})"
-                f"  target >= 4: {'met' if ratio >= 4 else 'NOT met'}")
+        line = (
+            f"{r.name} / tutorial 1 env: {ratio:5.2f}x (rounds: {', '.join(f'{x:.2f}' for x in per_round)})"
+            f"  target >= 4: {'met' if ratio >= 4 else 'NOT met'}"
+        )
         if par:
             line += f";  / tutorial ParallelEnv(2): {r.fps / par[0].fps:5.2f}x"
         print(line)
     load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"\nload average at the end {load1:.2f} (1 min; this benchmark adds up to {CORES}); "
-          f"total wall time {time.perf_counter() - t0:.0f} s")
+    print(
+        f"\nload average at the end {load1:.2f} (1 min; this benchmark adds up to {CORES}); "
+        f"total wall time {time.perf_counter() - t0:.0f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -33,12 +33,14 @@ def quiet_library_warnings() -> None:
     import warnings
 
     warnings.filterwarnings(
-        "ignore", message=r"Creating \w+WeightUpdater which inherits from WeightUpdaterBase",
+        "ignore",
+        message=r"Creating \w+WeightUpdater which inherits from WeightUpdaterBase",
         category=DeprecationWarning,
     )
     # wandb 0.31 imports a deprecated opentelemetry module; nothing a user can act on.
-    warnings.filterwarnings("ignore", message=r"The opentelemetry\._logs module is deprecated",
-                            category=DeprecationWarning)
+    warnings.filterwarnings(
+        "ignore", message=r"The opentelemetry\._logs module is deprecated", category=DeprecationWarning
+    )
     import logging
 
     # PyOpenGL logs "No OpenGL_accelerate module loaded" at INFO when rendering starts.

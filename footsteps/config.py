@@ -29,8 +29,7 @@ class DecoderConfig:
     name: Optional[str] = MISSING  # released checkpoint: locomotion | general; null: no decoder
     # Local .ckpt files per architecture, so one sweep over arch=simple,locomotion,general can
     # name both decoders (arch=simple ignores every decoder setting).
-    checkpoints: dict[str, Optional[str]] = field(
-        default_factory=lambda: {"locomotion": None, "general": None})
+    checkpoints: dict[str, Optional[str]] = field(default_factory=lambda: {"locomotion": None, "general": None})
     checkpoint: Optional[str] = None  # a local .ckpt file for whichever decoder arch runs
     cache_dir: Optional[str] = None  # default: $FOOTSTEPS_CACHE or ~/.cache/footsteps/decoders
     auto_fetch: bool = True  # download MoCapAct's release on first use when missing

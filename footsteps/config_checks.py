@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable, Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
 
 from footsteps.section_checks import (  # noqa: F401 - ConfigError and raise_problems are this module's API too
     _ABSENT,
@@ -47,8 +48,13 @@ def _select(cfg: Any, key: str) -> Any:
     return value
 
 
-def _number(low: float | None = None, high: float | None = None, low_open: bool = False,
-            high_open: bool = False, integer: bool = False) -> tuple[Callable[[Any], bool], str]:
+def _number(
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+    integer: bool = False,
+) -> tuple[Callable[[Any], bool], str]:
     def ok(v: Any) -> bool:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             return False
@@ -168,8 +174,11 @@ def unknown_keys(dcfg: Any) -> list[str]:
         if not isinstance(node, DictConfig):
             return
         schema = OmegaConf.get_type(node)
-        fields = ({f.name for f in dataclasses.fields(schema)}
-                  if schema is not None and dataclasses.is_dataclass(schema) else None)
+        fields = (
+            {f.name for f in dataclasses.fields(schema)}
+            if schema is not None and dataclasses.is_dataclass(schema)
+            else None
+        )
         for key in node.keys():
             name = f"{prefix}.{key}" if prefix else str(key)
             if fields is not None and key not in fields:
@@ -177,8 +186,9 @@ def unknown_keys(dcfg: Any) -> list[str]:
 
                 close = difflib.get_close_matches(str(key), sorted(fields), n=1)
                 hint = f" (did you mean {prefix + '.' if prefix else ''}{close[0]}?)" if close else ""
-                problems.append(f"{name} is not a setting{hint}: {prefix or 'the top level'} has only "
-                                f"{', '.join(sorted(fields))}")
+                problems.append(
+                    f"{name} is not a setting{hint}: {prefix or 'the top level'} has only {', '.join(sorted(fields))}"
+                )
                 continue
             walk(node._get_node(key), name)
 
@@ -237,13 +247,17 @@ def device_problems(device: Any) -> list[str]:
         import torch
 
         if not torch.cuda.is_available():
-            return [f"device={device} but torch sees no CUDA GPU on this machine (torch "
-                    f"{torch.__version__}, CUDA build {torch.version.cuda or 'none'}): use device=cpu, "
-                    "or run where a GPU is visible (CUDA_VISIBLE_DEVICES)"]
+            return [
+                f"device={device} but torch sees no CUDA GPU on this machine (torch "
+                f"{torch.__version__}, CUDA build {torch.version.cuda or 'none'}): use device=cpu, "
+                "or run where a GPU is visible (CUDA_VISIBLE_DEVICES)"
+            ]
         index = int(device.split(":")[1]) if ":" in device else 0
         if index >= torch.cuda.device_count():
-            return [f"device={device} but this machine has {torch.cuda.device_count()} CUDA GPU(s): use "
-                    f"cuda:0 to cuda:{torch.cuda.device_count() - 1}"]
+            return [
+                f"device={device} but this machine has {torch.cuda.device_count()} CUDA GPU(s): use "
+                f"cuda:0 to cuda:{torch.cuda.device_count() - 1}"
+            ]
     if device == "mps":
         import torch
 
@@ -268,8 +282,9 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
     def get(key: str, default: Any = None) -> Any:
         return default if missing(key) else _select(cfg, key)
 
-    non_finite = [k for k, v in _leaves(cfg)
-                  if isinstance(v, float) and not math.isfinite(v) and not _inf_allowed(k, v)]
+    non_finite = [
+        k for k, v in _leaves(cfg) if isinstance(v, float) and not math.isfinite(v) and not _inf_allowed(k, v)
+    ]
     problems += [f"{k}={_select_leaf(cfg, k)!r} is not a finite number" for k in non_finite]
     bad_keys = set(non_finite)
 
@@ -289,15 +304,18 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
     if _POSITIVE_INT[0](total) and total > MAX_TOTAL_FRAMES:
         speed = fps if _finite(fps) and fps > 0 else REFERENCE_FPS
         measured = "the speed measured in this run folder" if speed is fps else "a typical CPU run's speed"
-        problems.append(f"algo.total_frames={total:g} is above the bound of {MAX_TOTAL_FRAMES:g}: at "
-                        f"{speed:,.0f} frames/s ({measured}) it would take {_duration(total / speed)}; "
-                        "give a number of frames the run can reach")
+        problems.append(
+            f"algo.total_frames={total:g} is above the bound of {MAX_TOTAL_FRAMES:g}: at "
+            f"{speed:,.0f} frames/s ({measured}) it would take {_duration(total / speed)}; "
+            "give a number of frames the run can reach"
+        )
 
     if algo_name == "ppo":
         target_kl = get("algo.target_kl")
         if target_kl is not None and not _POSITIVE[0](target_kl):
-            problems.append(f"algo.target_kl={target_kl!r} is out of range: it must be > 0, or null to "
-                            "train every epoch")
+            problems.append(
+                f"algo.target_kl={target_kl!r} is out of range: it must be > 0, or null to train every epoch"
+            )
         if not missing("algo.lr_schedule") and get("algo.lr_schedule") not in LR_SCHEDULES:
             problems.append(f"algo.lr_schedule={get('algo.lr_schedule')!r} is not one of {list(LR_SCHEDULES)}")
     elif algo_name == "sac":
@@ -307,14 +325,15 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
     if sizes is not None:
         sizes = list(sizes)
         if not sizes or not all(_POSITIVE_INT[0](s) for s in sizes):
-            problems.append(f"algo.hidden_sizes={sizes!r} is out of range: it must be a non-empty list "
-                            "of layer widths, each an integer >= 1")
+            problems.append(
+                f"algo.hidden_sizes={sizes!r} is out of range: it must be a non-empty list "
+                "of layer widths, each an integer >= 1"
+            )
 
     from footsteps.envs.factory import ACTION_OFFSETS
 
     if not missing("arch.action_offset") and get("arch.action_offset") not in ACTION_OFFSETS:
-        problems.append(f"arch.action_offset={get('arch.action_offset')!r} is not one of "
-                        f"{list(ACTION_OFFSETS)}")
+        problems.append(f"arch.action_offset={get('arch.action_offset')!r} is not one of {list(ACTION_OFFSETS)}")
     try:
         from footsteps.envs.transforms import ACTION_MAPS
     except ImportError:  # pragma: no cover - before arch.action_map
@@ -338,8 +357,7 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
         keys = list(keys)
         unknown = [k for k in keys if k not in valid_keys]
         if unknown or not keys or len(set(keys)) != len(keys):
-            what = (f"has unknown keys {unknown}" if unknown else
-                    "is empty" if not keys else "repeats a key")
+            what = f"has unknown keys {unknown}" if unknown else "is empty" if not keys else "repeats a key"
             problems.append(f"env.observation_keys={keys!r} {what}: choose from {valid_keys}")
 
     for key, valid in (("collector.backend", COLLECTOR_BACKENDS), ("logger.backend", LOGGER_BACKENDS)):
@@ -349,10 +367,13 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
         from footsteps.evaluation.schema import EVAL_MODES
 
         if get("logger.video_mode") not in EVAL_MODES:
-            problems.append(f"logger.video_mode={get('logger.video_mode')!r} is not one of "
-                            f"{list(EVAL_MODES)} (the evaluation's walking modes)")
-    if not missing("resume") and not any(get("resume") is v or get("resume") == v and type(get("resume")) is type(v)
-                                         for v in RESUME_VALUES):
+            problems.append(
+                f"logger.video_mode={get('logger.video_mode')!r} is not one of "
+                f"{list(EVAL_MODES)} (the evaluation's walking modes)"
+            )
+    if not missing("resume") and not any(
+        get("resume") is v or get("resume") == v and type(get("resume")) is type(v) for v in RESUME_VALUES
+    ):
         problems.append(f"resume={get('resume')!r} is not one of true, false, force")
     if not missing("device"):
         problems += device_problems(get("device"))
@@ -363,12 +384,15 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
     from footsteps.task.balance_assist import SCHEDULES
     from footsteps.task.planner import MODES
 
-    for key, section in (("env", partial(env_problems, choices=ENV_CHOICES)),
-                         ("task.planner", partial(planner_problems, modes=MODES)),
-                         ("task.phase", phase_problems), ("task.targets", target_problems),
-                         ("task.curriculum", stairs_problems),
-                         ("task.mode_curriculum", partial(mode_curriculum_problems, modes=MODES)),
-                         ("task.balance_assist", partial(balance_assist_problems, schedules=SCHEDULES))):
+    for key, section in (
+        ("env", partial(env_problems, choices=ENV_CHOICES)),
+        ("task.planner", partial(planner_problems, modes=MODES)),
+        ("task.phase", phase_problems),
+        ("task.targets", target_problems),
+        ("task.curriculum", stairs_problems),
+        ("task.mode_curriculum", partial(mode_curriculum_problems, modes=MODES)),
+        ("task.balance_assist", partial(balance_assist_problems, schedules=SCHEDULES)),
+    ):
         if missing(key):
             continue
         try:
@@ -383,17 +407,24 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
         if ramp is not None and not _NON_NEGATIVE_INT[0](ramp):
             problems.append(f"reward.terms.{name}.ramp_frames={ramp!r} is out of range: it must be an integer >= 0")
 
-    if (not missing("task.balance_assist.schedule") and not missing("collector.backend")
-            and get("task.balance_assist.schedule") == "success"
-            and get("collector.backend") != "direct"):
-        problems.append("task.balance_assist.schedule=success needs collector=direct: the trainer "
-                        "sets the assist's scale on its own env, which worker envs do not see; use "
-                        "schedule=frames with worker collectors")
+    if (
+        not missing("task.balance_assist.schedule")
+        and not missing("collector.backend")
+        and get("task.balance_assist.schedule") == "success"
+        and get("collector.backend") != "direct"
+    ):
+        problems.append(
+            "task.balance_assist.schedule=success needs collector=direct: the trainer "
+            "sets the assist's scale on its own env, which worker envs do not see; use "
+            "schedule=frames with worker collectors"
+        )
 
     fpb, envs = get("algo.frames_per_batch"), get("env.num_envs")
     if _POSITIVE_INT[0](fpb) and _POSITIVE_INT[0](envs) and fpb % envs:
-        problems.append(f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={envs} so "
-                        "every env contributes whole time steps")
+        problems.append(
+            f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={envs} so "
+            "every env contributes whole time steps"
+        )
     mb = get("algo.minibatch_size") if algo_name == "ppo" else None
     if _POSITIVE_INT[0](fpb) and _POSITIVE_INT[0](mb) and (mb > fpb or fpb % mb):
         problems.append(f"algo.minibatch_size={mb} must divide algo.frames_per_batch={fpb}")
@@ -416,8 +447,10 @@ def _action_option_problems(get: Callable[..., Any]) -> list[str]:
         if mean not in (True, False):
             problems.append(f"reward.terms.{name}.params.mean_action={mean!r} must be true or false")
         elif mean and get("decoder.name") is not None:
-            problems.append(f"reward.terms.{name}.params.mean_action=true needs arch=simple: a "
-                            "decoder arch's mean action is a latent, not joint targets")
+            problems.append(
+                f"reward.terms.{name}.params.mean_action=true needs arch=simple: a "
+                "decoder arch's mean action is a latent, not joint targets"
+            )
     return problems
 
 
@@ -436,8 +469,10 @@ def _sac_problems(get: Callable[..., Any]) -> list[str]:
     if critic is not None and critic not in SAC_CRITIC_TYPES:
         problems.append(f"algo.critic_type={critic!r} is not one of {list(SAC_CRITIC_TYPES)}")
     if variant == "crossq" and critic in SAC_CRITIC_TYPES and critic != "batchrenorm":
-        problems.append(f"algo.variant=crossq needs algo.critic_type=batchrenorm (got {critic!r}): CrossQ has "
-                        "no target critics and relies on batch renormalization")
+        problems.append(
+            f"algo.variant=crossq needs algo.critic_type=batchrenorm (got {critic!r}): CrossQ has "
+            "no target critics and relies on batch renormalization"
+        )
     batch, buffer = get("algo.batch_size"), get("algo.buffer_size")
     if _POSITIVE_INT[0](batch) and _POSITIVE_INT[0](buffer) and buffer < batch:
         problems.append(f"algo.buffer_size={buffer} must be at least algo.batch_size={batch}")
@@ -449,8 +484,9 @@ def _sac_problems(get: Callable[..., Any]) -> list[str]:
         problems.append(f"algo.max_grad_norm={clip!r} is out of range: it must be > 0, or null: no clipping")
     sizes = get("algo.critic_hidden_sizes")
     if sizes is not None and (not list(sizes) or not all(_POSITIVE_INT[0](s) for s in sizes)):
-        problems.append(f"algo.critic_hidden_sizes={list(sizes)!r} must be a non-empty list of layer widths, "
-                        "each an integer >= 1")
+        problems.append(
+            f"algo.critic_hidden_sizes={list(sizes)!r} must be a non-empty list of layer widths, each an integer >= 1"
+        )
     return problems
 
 

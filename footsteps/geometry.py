@@ -93,8 +93,7 @@ def place_in_world(local: np.ndarray, spawn_xy: np.ndarray, spawn_yaw: np.ndarra
     return rotate_poses(local, yaw, origin)
 
 
-def to_root_frame(targets_world: np.ndarray, root_pos: np.ndarray,
-                  root_yaw: np.ndarray) -> np.ndarray:
+def to_root_frame(targets_world: np.ndarray, root_pos: np.ndarray, root_yaw: np.ndarray) -> np.ndarray:
     """Targets [N,K,4] seen from the root's heading frame: the policy's T1, T2 observation.
 
     x, y are rotated by -root_yaw about the root, z is relative to the root height and yaw is
@@ -102,9 +101,6 @@ def to_root_frame(targets_world: np.ndarray, root_pos: np.ndarray,
     """
     xp = namespace(targets_world, root_pos, root_yaw)
     if xp is np:
-        targets_world, root_pos, root_yaw = (np.asarray(a, dtype=float)
-                                             for a in (targets_world, root_pos, root_yaw))
-    relative = xp.concatenate(
-        [targets_world[..., :3] - root_pos[..., None, :], targets_world[..., 3:]], axis=-1
-    )
+        targets_world, root_pos, root_yaw = (np.asarray(a, dtype=float) for a in (targets_world, root_pos, root_yaw))
+    relative = xp.concatenate([targets_world[..., :3] - root_pos[..., None, :], targets_world[..., 3:]], axis=-1)
     return rotate_poses(relative, -root_yaw[..., None])

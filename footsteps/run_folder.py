@@ -112,8 +112,9 @@ def is_claimed(run_dir: str | Path) -> bool:
 def _foreign_entries(run_dir: Path) -> list[str]:
     names = []
     for child in sorted(run_dir.iterdir(), key=lambda c: c.name):
-        if child.name in (*HYDRA_OWN, LOCK_FILE) or (child.name.endswith(HYDRA_LOG_SUFFIX) and child.is_file()
-                                        and not child.is_symlink()):
+        if child.name in (*HYDRA_OWN, LOCK_FILE) or (
+            child.name.endswith(HYDRA_LOG_SUFFIX) and child.is_file() and not child.is_symlink()
+        ):
             continue  # Hydra's own output folder (run_dir unset), made for this very job
         names.append(child.name + ("/" if child.is_dir() and not child.is_symlink() else ""))
     return names
@@ -124,15 +125,21 @@ def _fs_error(err: OSError, run_dir: Path, doing: str) -> RunFolderError:
     code = err.errno
     where = err.filename or run_dir
     if code in (errno.EACCES, errno.EPERM, errno.EROFS):
-        fix = ("the file system is read-only" if code == errno.EROFS else "permission denied")
-        return RunFolderError(code, f"cannot {doing} {where}: {fix}. Choose a run_dir you can write "
-                                    "to, or fix the folder's permissions")
+        fix = "the file system is read-only" if code == errno.EROFS else "permission denied"
+        return RunFolderError(
+            code, f"cannot {doing} {where}: {fix}. Choose a run_dir you can write to, or fix the folder's permissions"
+        )
     if code in (errno.ENOSPC, errno.EDQUOT):
-        return RunFolderError(code, f"cannot {doing} {where}: the disk is full (or the quota is "
-                                    "used up). Free space there, or choose a run_dir on another disk")
+        return RunFolderError(
+            code,
+            f"cannot {doing} {where}: the disk is full (or the quota is "
+            "used up). Free space there, or choose a run_dir on another disk",
+        )
     if code in (errno.ENOTDIR, errno.EEXIST):
-        return RunFolderError(code, f"cannot {doing} {where}: a part of the path {run_dir} is a file, "
-                                    "not a folder. Choose another run_dir")
+        return RunFolderError(
+            code,
+            f"cannot {doing} {where}: a part of the path {run_dir} is a file, not a folder. Choose another run_dir",
+        )
     return RunFolderError(code, f"cannot {doing} {where}: {err.strerror or err}. Choose another run_dir")
 
 
@@ -140,10 +147,11 @@ def claim_run_folder(run_dir: str | Path, resume=True) -> Path:
     """Make `run_dir` this project's run folder, or accept it when it already is; returns it.
 
     A missing or empty folder (or one holding only Hydra's own output, .hydra/ and <job>.log, or
-    a footsteps lock file) is created and marked. A folder with the marker is accepted as it is. A non-empty folder without
-    it is someone else's: refused with its files listed, unless resume=force, which adopts it (a
-    run of a footsteps from before the marker, say). A run_dir that is a file, a folder that
-    cannot be written, a full disk: each is one RunFolderError that names it and the fix.
+    a footsteps lock file) is created and marked. A folder with the marker is accepted as it is. A
+    non-empty folder without it is someone else's: refused with its files listed, unless
+    resume=force, which adopts it (a run of a footsteps from before the marker, say). A run_dir
+    that is a file, a folder that cannot be written, a full disk: each is one RunFolderError that
+    names it and the fix.
     """
     run_dir = Path(run_dir).expanduser()
     try:
@@ -153,8 +161,10 @@ def claim_run_folder(run_dir: str | Path, resume=True) -> Path:
     except OSError as err:
         raise _fs_error(err, run_dir, "use the run folder") from None
     if mode is not None and not stat.S_ISDIR(mode):
-        raise RunFolderError(errno.ENOTDIR, f"run_dir {run_dir} is a file, not a folder: give the path "
-                                            "of a folder (it is created when missing)")
+        raise RunFolderError(
+            errno.ENOTDIR,
+            f"run_dir {run_dir} is a file, not a folder: give the path of a folder (it is created when missing)",
+        )
     if mode is None:
         try:
             run_dir.mkdir(parents=True, exist_ok=True)
@@ -162,8 +172,9 @@ def claim_run_folder(run_dir: str | Path, resume=True) -> Path:
             raise _fs_error(err, run_dir, "create the run folder") from None
     if is_claimed(run_dir):
         if not os.access(run_dir, os.W_OK | os.X_OK):
-            raise _fs_error(PermissionError(errno.EACCES, "permission denied", str(run_dir)), run_dir,
-                            "write in the run folder")
+            raise _fs_error(
+                PermissionError(errno.EACCES, "permission denied", str(run_dir)), run_dir, "write in the run folder"
+            )
         return run_dir
     try:
         foreign = _foreign_entries(run_dir)
@@ -180,17 +191,26 @@ def claim_run_folder(run_dir: str | Path, resume=True) -> Path:
             "same names are replaced)",
         )
     try:
-        fd = os.open(marker_file(run_dir), os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0),
-                     0o644)
+        fd = os.open(marker_file(run_dir), os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
         with os.fdopen(fd, "w") as f:
-            json.dump({"footsteps": "run folder", "host": socket.gethostname(), "pid": os.getpid(),
-                       "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                       "adopted": bool(foreign)}, f)
+            json.dump(
+                {
+                    "footsteps": "run folder",
+                    "host": socket.gethostname(),
+                    "pid": os.getpid(),
+                    "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                    "adopted": bool(foreign),
+                },
+                f,
+            )
             f.write("\n")
     except FileExistsError:
         if not is_claimed(run_dir):  # a link or a folder of the marker's name: not ours
-            raise RunFolderError(errno.EEXIST, f"refusing to train in {run_dir}: {marker_file(run_dir)} "
-                                               "exists but is not a regular file. Choose another run_dir") from None
+            raise RunFolderError(
+                errno.EEXIST,
+                f"refusing to train in {run_dir}: {marker_file(run_dir)} "
+                "exists but is not a regular file. Choose another run_dir",
+            ) from None
     except OSError as err:
         raise _fs_error(err, run_dir, "write in the run folder") from None
     return run_dir

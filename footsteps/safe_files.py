@@ -43,8 +43,15 @@ class UnsafeFileError(ValueError):
 
 
 # C modules whose functions pickle under their implementation's name.
-_PUBLIC_MODULE = {"posix": "os", "nt": "os", "_io": "io", "_operator": "operator",
-                  "_functools": "functools", "_pickle": "pickle", "_codecs": "codecs"}
+_PUBLIC_MODULE = {
+    "posix": "os",
+    "nt": "os",
+    "_io": "io",
+    "_operator": "operator",
+    "_functools": "functools",
+    "_pickle": "pickle",
+    "_codecs": "codecs",
+}
 
 
 def python3_global(module: str, name: str) -> tuple[str, str]:
@@ -121,7 +128,8 @@ def confined_path(base: str | Path, relative: Any, what: str) -> Path:
     if Path(relative).is_absolute() or not target.is_relative_to(root):
         raise UnsafeFileError(
             f"{what}: {relative!r} leads outside {root} (to {target}); refusing to read it: a run's "
-            "files may only name files inside the run's own folder")
+            "files may only name files inside the run's own folder"
+        )
     return target
 
 
@@ -140,8 +148,10 @@ def load_yaml_bounded(path: str | Path, what: str, max_bytes: int = MAX_YAML_BYT
     with open(path, "rb") as f:
         data = f.read(max_bytes + 1)
     if len(data) > max_bytes:
-        raise UnsafeFileError(f"{what} {path} is larger than {max_bytes} bytes; refusing to parse it "
-                              "(a footsteps config is a few kilobytes: is this the right file?)")
+        raise UnsafeFileError(
+            f"{what} {path} is larger than {max_bytes} bytes; refusing to parse it "
+            "(a footsteps config is a few kilobytes: is this the right file?)"
+        )
 
     class NoAliasLoader(yaml.SafeLoader):  # pure Python: the C loader composes aliases itself
         def compose_node(self, parent, index):
@@ -149,7 +159,8 @@ def load_yaml_bounded(path: str | Path, what: str, max_bytes: int = MAX_YAML_BYT
                 raise UnsafeFileError(
                     f"{what} {path} uses a YAML alias (*{self.peek_event().anchor}, line "
                     f"{self.peek_event().start_mark.line + 1}); refusing it: aliases can expand a small "
-                    "file into an enormous one, and a footsteps config has none")
+                    "file into an enormous one, and a footsteps config has none"
+                )
             return super().compose_node(parent, index)
 
     loader = NoAliasLoader(data)

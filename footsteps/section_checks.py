@@ -41,8 +41,6 @@ def _frames(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0 and not math.isnan(v)
 
 
-
-
 def mode_probs_problems(mode_probs: Any, modes: tuple[str, ...], key: str = "task.planner.mode_probs") -> list[str]:
     """`modes`: the planner's walking modes (footsteps.task.planner.MODES)."""
     MODES = modes
@@ -62,8 +60,16 @@ def planner_problems(p: Any, modes: tuple[str, ...], key: str = "task.planner") 
     step = _get(p, "step_length")
     tread = _get(p, "stair_tread")
     tread = step if tread is None else tread
-    for name in ("step_length", "backward_step_length", "lateral_step_length", "step_width",
-                 "curve_step_length", "stair_tread", "stair_width", "platform_length"):
+    for name in (
+        "step_length",
+        "backward_step_length",
+        "lateral_step_length",
+        "step_width",
+        "curve_step_length",
+        "stair_tread",
+        "stair_width",
+        "platform_length",
+    ):
         value = tread if name == "stair_tread" else _get(p, name)
         if not (_finite(value) and value > 0):
             problems.append(f"{key}.{name} must be > 0 (got {value}); set a positive length in metres")
@@ -72,12 +78,13 @@ def planner_problems(p: Any, modes: tuple[str, ...], key: str = "task.planner") 
         problems.append(f"{key}.curve_max_turn must be >= 0 (got {turn}); it is a bound on |turn| in radians")
     platform = _get(p, "platform_length")
     if _finite(platform) and _finite(tread) and platform < tread:
-        problems.append(f"{key}.platform_length ({platform}) must be >= stair_tread ({tread}): the "
-                        "platform replaces the first tread")
+        problems.append(
+            f"{key}.platform_length ({platform}) must be >= stair_tread ({tread}): the "
+            "platform replaces the first tread"
+        )
     steps = _get(p, "num_steps")
     if not (_finite(steps) and steps >= 2):
-        problems.append(f"{key}.num_steps must be >= 2 (got {steps}) so that T2 differs from T1; use a "
-                        "longer plan")
+        problems.append(f"{key}.num_steps must be >= 2 (got {steps}) so that T2 differs from T1; use a longer plan")
     return problems
 
 
@@ -89,8 +96,10 @@ def phase_problems(p: Any, key: str = "task.phase") -> list[str]:
             problems.append(f"{key}.{name} must be > 0 s (got {value})")
     shrink = _get(p, "shrink")
     if not (_finite(shrink) and 0 < shrink < 0.5):
-        problems.append(f"{key}.shrink must be in (0, 0.5) (got {shrink}): the two ends of an interval "
-                        "must not meet or touch its neighbours")
+        problems.append(
+            f"{key}.shrink must be in (0, 0.5) (got {shrink}): the two ends of an interval "
+            "must not meet or touch its neighbours"
+        )
     return problems
 
 
@@ -100,8 +109,9 @@ def target_problems(t: Any, key: str = "task.targets") -> list[str]:
     if not (_finite(radius) and radius > 0):
         problems.append(f"{key}.radius must be > 0 m (got {radius})")
     if not (_finite(dwell) and dwell > 0):
-        problems.append(f"{key}.dwell_time must be > 0 s (got {dwell}); a zero dwell would advance "
-                        "targets without any foot on them")
+        problems.append(
+            f"{key}.dwell_time must be > 0 s (got {dwell}); a zero dwell would advance targets without any foot on them"
+        )
     return problems
 
 
@@ -134,26 +144,40 @@ def balance_assist_problems(b: Any, schedules: tuple[str, ...], key: str = "task
     if schedule not in SCHEDULES:
         problems.append(f"{key}.schedule must be one of {', '.join(SCHEDULES)} (got {schedule!r})")
     step, length, episodes = _get(b, "step"), _get(b, "success_length"), _get(b, "min_episodes")
-    if not (_finite(step) and 0 < step <= 1 and _finite(length) and length > 0
-            and _finite(episodes) and episodes >= 1):
-        problems.append(f"{key} needs 0 < step <= 1, success_length > 0 and min_episodes >= 1 (got {step}, "
-                        f"{length}, {episodes})")
+    if not (_finite(step) and 0 < step <= 1 and _finite(length) and length > 0 and _finite(episodes) and episodes >= 1):
+        problems.append(
+            f"{key} needs 0 < step <= 1, success_length > 0 and min_episodes >= 1 (got {step}, {length}, {episodes})"
+        )
     stiffness, damping = _get(b, "stiffness"), _get(b, "damping")
     if not (_finite(stiffness) and _finite(damping) and stiffness >= 0 and damping >= 0):
-        problems.append(f"{key}.stiffness and damping must be >= 0 (got {stiffness}, {damping}); 0 turns "
-                        "the assist off")
+        problems.append(
+            f"{key}.stiffness and damping must be >= 0 (got {stiffness}, {damping}); 0 turns the assist off"
+        )
     hold, end = _get(b, "hold_frames"), _get(b, "end_frames")
     if not (_frames(hold) and _frames(end)) or hold > end:
-        problems.append(f"{key}.hold_frames ({hold:g}) must be <= end_frames ({end:g}): full strength until "
-                        "hold_frames, zero from end_frames" if _frames(hold) and _frames(end) else
-                        f"{key}.hold_frames and end_frames must be numbers >= 0, or inf (got {hold}, {end})")
+        problems.append(
+            f"{key}.hold_frames ({hold:g}) must be <= end_frames ({end:g}): full strength until "
+            "hold_frames, zero from end_frames"
+            if _frames(hold) and _frames(end)
+            else f"{key}.hold_frames and end_frames must be numbers >= 0, or inf (got {hold}, {end})"
+        )
     return problems
 
 
 def _interval_problem(value: Any, key: str, low: float, high: float | None, what: str) -> list[str]:
-    items = list(value) if isinstance(value, (list, tuple)) or hasattr(value, "__iter__") and not isinstance(value, str) else None
-    if (items is None or len(items) != 2 or not all(_finite(v) for v in items) or items[0] > items[1]
-            or items[0] < low or (high is not None and items[1] > high)):
+    items = (
+        list(value)
+        if isinstance(value, (list, tuple)) or hasattr(value, "__iter__") and not isinstance(value, str)
+        else None
+    )
+    if (
+        items is None
+        or len(items) != 2
+        or not all(_finite(v) for v in items)
+        or items[0] > items[1]
+        or items[0] < low
+        or (high is not None and items[1] > high)
+    ):
         bound = f"in [{low:g}, {high:g}]" if high is not None else f">= {low:g}"
         return [f"{key}={value!r} must be [low, high] with low <= high, both {bound} ({what})"]
     return []
@@ -184,10 +208,16 @@ def env_problems(env: Any, choices: dict[str, tuple], key: str = "env") -> list[
         problems.append(f"{key}.termination.max_tilt={tilt!r} must be in (0, pi] rad, or null: never")
     rand = _get(env, "randomization")
     phases = _get(rand, "initial_phase")
-    phases = list(phases) if isinstance(phases, (list, tuple)) or hasattr(phases, "__iter__") and not isinstance(phases, str) else None
+    phases = (
+        list(phases)
+        if isinstance(phases, (list, tuple)) or hasattr(phases, "__iter__") and not isinstance(phases, str)
+        else None
+    )
     if not phases or not all(_finite(v) and 0 <= v <= 1 for v in phases):
-        problems.append(f"{key}.randomization.initial_phase={_get(rand, 'initial_phase')!r} must be a non-empty "
-                        "list of gait-cycle fractions in [0, 1], one drawn per episode (e.g. [0.0, 0.5])")
+        problems.append(
+            f"{key}.randomization.initial_phase={_get(rand, 'initial_phase')!r} must be a non-empty "
+            "list of gait-cycle fractions in [0, 1], one drawn per episode (e.g. [0.0, 0.5])"
+        )
     for name in ("joint_offset", "joint_velocity", "push_force"):
         value = _get(rand, name, None)
         if value is not None and not (_finite(value) and value >= 0):

@@ -20,6 +20,7 @@ left out (the row says "unknown"), and a summary.csv cell that would start a spr
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import logging
@@ -81,10 +82,8 @@ def last_metrics(path: Path) -> dict[str, float]:
         for key, value in row.items():
             if value in (None, ""):
                 continue
-            try:
+            with contextlib.suppress(ValueError):
                 last[key] = float(value)
-            except ValueError:
-                pass
     return last
 
 
@@ -205,8 +204,11 @@ def main(argv: list[str] | None = None) -> int:
         print((args.out or args.sweep_dir) / "summary.md")
         print(markdown(rows))
     if args.check and not rows:
-        print(f"--check: no jobs under {args.sweep_dir} (no folder holds a {STATUS_FILE}, {METRICS_FILE} or "
-              f"{CHECKPOINT_FILE}): is it the sweep's folder (hydra.sweep.dir)?", file=sys.stderr)
+        print(
+            f"--check: no jobs under {args.sweep_dir} (no folder holds a {STATUS_FILE}, {METRICS_FILE} or "
+            f"{CHECKPOINT_FILE}): is it the sweep's folder (hydra.sweep.dir)?",
+            file=sys.stderr,
+        )
         return 1
     if args.check and any(row["state"] != "done" for row in rows):
         return 1

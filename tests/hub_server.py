@@ -51,7 +51,7 @@ class HubServer:
         start = 0
         ranged = handler.headers.get("Range", "")
         if ranged.startswith("bytes=") and body:
-            start = int(ranged[len("bytes="):].split("-")[0] or 0)
+            start = int(ranged[len("bytes=") :].split("-")[0] or 0)
         part = content[start:]
         handler.send_response(206 if start else 200)
         handler.send_header("X-Repo-Commit", hashlib.sha1(content).hexdigest())

@@ -76,8 +76,10 @@ def test_stand_targets_carry_the_static_load():
         sag = _joint_drift(env, own_angles[None])
         held = _joint_drift(env, compensated[None])
         model = base.hm.model
-        spine = [int(np.flatnonzero(base.hm.joint_qpos_adr == model.joint(f"walker/{j}").qposadr[0])[0])
-                 for j in ("lowerbackrx", "upperbackrx")]
+        spine = [
+            int(np.flatnonzero(base.hm.joint_qpos_adr == model.joint(f"walker/{j}").qposadr[0])[0])
+            for j in ("lowerbackrx", "upperbackrx")
+        ]
         assert sag[spine].min() > 0.2, sag[spine]
         assert held.max() < 0.1, (held.max(), int(held.argmax()))
         # the compensation is the static torque over the servo gain: largest where the load is

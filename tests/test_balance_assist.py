@@ -24,7 +24,15 @@ ALWAYS = math.inf
 def test_scale_holds_then_fades_linearly_to_zero():
     assist = BalanceAssist(stiffness=1000, damping=200, hold_frames=100, end_frames=300)
     assert [assist.scale(f) for f in (0, 99, 100, 150, 200, 299, 300, 10_000)] == [
-        1.0, 1.0, 1.0, 0.75, 0.5, 0.005, 0.0, 0.0]
+        1.0,
+        1.0,
+        1.0,
+        0.75,
+        0.5,
+        0.005,
+        0.0,
+        0.0,
+    ]
     assert BalanceAssist().scale(0) == 0.0  # the default is off
     assert not BalanceAssist(hold_frames=5, end_frames=9).enabled
     assert BalanceAssist(stiffness=1, hold_frames=ALWAYS, end_frames=ALWAYS).scale(1e12) == 1.0
@@ -55,8 +63,9 @@ def _stand(assist: BalanceAssist, steps: int, num_envs=4, seed=0):
     """Zero actions (the stand targets) on standing plans: the steps each env stayed up, the
     largest applied pelvis force per step, and the env (closed)."""
     task = TaskConfig(planner=PlannerConfig(mode_probs=STANDING), balance_assist=assist)
-    env = make_env(EnvConfig(num_envs=num_envs, num_threads=1), task, seed=seed,
-                   action_offset="stand", action_scale=0.5)
+    env = make_env(
+        EnvConfig(num_envs=num_envs, num_threads=1), task, seed=seed, action_offset="stand", action_scale=0.5
+    )
     try:
         env.set_seed(seed)
         td = env.reset()
@@ -85,8 +94,10 @@ def test_the_assist_keeps_the_stand_pose_up():
 
 
 def test_a_faded_assist_applies_no_force():
-    task = TaskConfig(planner=PlannerConfig(mode_probs=STANDING),
-                      balance_assist=BalanceAssist(1000, 200, hold_frames=10, end_frames=20))
+    task = TaskConfig(
+        planner=PlannerConfig(mode_probs=STANDING),
+        balance_assist=BalanceAssist(1000, 200, hold_frames=10, end_frames=20),
+    )
     env = make_env(EnvConfig(num_envs=2, num_threads=1), task, seed=1, action_offset="stand")
     try:
         base = env.base_env
@@ -113,13 +124,13 @@ def test_evaluation_runs_without_the_assist():
 
 
 def _counts(frames, ended, steps_each):
-    return EpisodeCounts(frames=frames, ended=ended, finished_steps=ended * steps_each,
-                         truncated=ended)
+    return EpisodeCounts(frames=frames, ended=ended, finished_steps=ended * steps_each, truncated=ended)
 
 
 def test_success_schedule_lowers_the_scale_only_after_enough_long_episodes():
-    assist = BalanceAssist(1000, 200, hold_frames=100, end_frames=10_000, schedule="success",
-                           success_length=600, step=0.25, min_episodes=4)
+    assist = BalanceAssist(
+        1000, 200, hold_frames=100, end_frames=10_000, schedule="success", success_length=600, step=0.25, min_episodes=4
+    )
     level = AssistLevel(assist)
     assert level.observe(_counts(3200, 4, 800), frames=50, max_steps=800) == 1.0  # still holding
     assert level.observe(_counts(3200, 3, 800), frames=200, max_steps=800) == 1.0  # 3 < 4 episodes
@@ -142,12 +153,26 @@ def _trainer_config(run_dir, extra=()):
     from footsteps.config import register_configs
 
     register_configs()
-    args = ["arch=simple", "experiment=smoke", "logger=none", f"run_dir={run_dir}", "env.num_envs=4",
-            "algo.frames_per_batch=64", "algo.minibatch_size=64", "algo.total_frames=128",
-            "torch_threads=1", "env.termination.max_steps=8", "task.balance_assist.stiffness=1000",
-            "task.balance_assist.damping=200", "task.balance_assist.schedule=success",
-            "task.balance_assist.end_frames=1e9", "task.balance_assist.success_length=4",
-            "task.balance_assist.min_episodes=2", "task.balance_assist.step=0.25", *extra]
+    args = [
+        "arch=simple",
+        "experiment=smoke",
+        "logger=none",
+        f"run_dir={run_dir}",
+        "env.num_envs=4",
+        "algo.frames_per_batch=64",
+        "algo.minibatch_size=64",
+        "algo.total_frames=128",
+        "torch_threads=1",
+        "env.termination.max_steps=8",
+        "task.balance_assist.stiffness=1000",
+        "task.balance_assist.damping=200",
+        "task.balance_assist.schedule=success",
+        "task.balance_assist.end_frames=1e9",
+        "task.balance_assist.success_length=4",
+        "task.balance_assist.min_episodes=2",
+        "task.balance_assist.step=0.25",
+        *extra,
+    ]
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         return OmegaConf.to_object(compose("config", overrides=args))
 

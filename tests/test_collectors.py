@@ -129,9 +129,9 @@ def _ray_available() -> bool:
     ],
 )
 def test_training_loop_with_workers(collector, tmp_path, monkeypatch):
-    from footsteps.training.stop import StopRequest
     from footsteps.training.checkpoint import checkpoint_path, load_checkpoint
     from footsteps.training.loop import Trainer
+    from footsteps.training.stop import StopRequest
 
     if collector == "ray":
         monkeypatch.setenv("PYTHONPATH", str(ROOT))  # the actors import footsteps

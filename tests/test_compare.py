@@ -24,7 +24,7 @@ def sweep(tmp_path_factory):
     """A multirun-like folder of two runs that have no evaluation yet."""
     trained = tmp_path_factory.getbasetemp() / "eval_runs"  # shared with test_evaluate
     root = tmp_path_factory.mktemp("multirun")
-    for k, arch in enumerate(ARCHS):
+    for arch in ARCHS:
         run = smoke_run(trained / arch, arch)
         job = shutil.copytree(run, root / f"arch={arch},seed=0", ignore=shutil.ignore_patterns("eval"))
         (job / ".hydra").mkdir(exist_ok=True)
@@ -38,8 +38,7 @@ def rows(path):
 
 
 def evaluate_settings():
-    return EvaluateConfig(run="", modes=["forward", "lateral"], episodes=1, max_steps=20,
-                          video=False, wandb=False)
+    return EvaluateConfig(run="", modes=["forward", "lateral"], episodes=1, max_steps=20, video=False, wandb=False)
 
 
 def test_compare_two_runs(sweep, tmp_path):
@@ -47,8 +46,9 @@ def test_compare_two_runs(sweep, tmp_path):
     assert [r.name for r in runs] == ["arch=locomotion,seed=0", "arch=simple,seed=0"]
     assert not any((r / "eval").exists() for r in runs)
 
-    summary = compare_runs(CompareConfig(runs=[str(r) for r in runs], out_dir=str(tmp_path / "cmp"),
-                                         evaluate=evaluate_settings()))
+    summary = compare_runs(
+        CompareConfig(runs=[str(r) for r in runs], out_dir=str(tmp_path / "cmp"), evaluate=evaluate_settings())
+    )
     out = tmp_path / "cmp"
     # runs without an evaluation were evaluated into their own eval/ folders
     assert all((r / "eval" / "metrics.json").is_file() for r in runs)
@@ -77,7 +77,9 @@ def test_compare_two_runs(sweep, tmp_path):
     html = (out / "compare.html").read_text()
     for png in ("learning_curves.png", "success.png"):
         with Image.open(out / png) as img:
-            assert img.format == "PNG" and (np.asarray(img.convert("RGB")) != np.asarray(img.convert("RGB"))[0, 0]).any()
+            assert (
+                img.format == "PNG" and (np.asarray(img.convert("RGB")) != np.asarray(img.convert("RGB"))[0, 0]).any()
+            )
         assert f'href="{png}"' in html
     assert "Table 8.1" in html and "Locomotion" in html and "None" in html
     assert "Locomotion (thesis)" in html and "None (thesis)" in html and "140.13" in html  # beside ours
@@ -92,11 +94,11 @@ def test_compare_sweep_reads_existing_evaluations(sweep, tmp_path):
     # sweep form reads them from <run>/eval/metrics.json and writes to <sweep>/compare.
     for run in find_sweep_runs(sweep):
         if not (run / "eval" / "metrics.json").exists():
-            compare_runs(CompareConfig(runs=[str(run)], out_dir=str(tmp_path / run.name),
-                                       evaluate=evaluate_settings()))
+            compare_runs(CompareConfig(runs=[str(run)], out_dir=str(tmp_path / run.name), evaluate=evaluate_settings()))
     stamps = {r: (r / "eval" / "metrics.json").stat().st_mtime_ns for r in find_sweep_runs(sweep)}
-    summary = compare_runs(CompareConfig(sweep=str(sweep), evaluate=evaluate_settings(), curves="seeds",
-                                         smoothing_window=2))
+    summary = compare_runs(
+        CompareConfig(sweep=str(sweep), evaluate=evaluate_settings(), curves="seeds", smoothing_window=2)
+    )
     assert summary["out_dir"] == str(sweep / "compare")
     assert "line style by seed" in (sweep / "compare" / "compare.html").read_text()
     assert (sweep / "compare" / "compare.html").is_file()

@@ -25,8 +25,14 @@ GROUPS = ("arch", "env", "task", "reward", "algo", "collector", "logger", "exper
 DECODER_ARCHS = ("locomotion", "general")
 EMBED = {"locomotion": 7, "general": 9}  # different sizes: the latent box is read from the file
 THESIS_REWARD_WEIGHTS = {  # thesis Table 5.2
-    "grf": 0.15, "spd": 0.15, "step": 0.45, "orient": 0.05,
-    "height": 0.05, "upper": 0.05, "action": 0.05, "torque": 0.05,
+    "grf": 0.15,
+    "spd": 0.15,
+    "step": 0.45,
+    "orient": 0.05,
+    "height": 0.05,
+    "upper": 0.05,
+    "action": 0.05,
+    "torque": 0.05,
 }
 
 register_configs()
@@ -69,9 +75,7 @@ def test_groups_are_present():
     assert set(options("algo")) >= {"ppo"}
 
 
-@pytest.mark.parametrize(
-    "group,option", [(g, o) for g in GROUPS for o in options(g)], ids=lambda v: str(v)
-)
+@pytest.mark.parametrize("group,option", [(g, o) for g in GROUPS for o in options(g)], ids=lambda v: str(v))
 def test_every_option_instantiates(group, option):
     cfg = make_config([f"{group}={option}"])
     assert isinstance(cfg, Config)
@@ -223,8 +227,12 @@ def test_misspelled_key_fails_at_compose():
 
 @pytest.mark.parametrize(
     "override,key",
-    [("algo.lr=abc", "algo.lr"), ("env.num_envs=x", "env.num_envs"), ("algo.epochs=1.5", "algo.epochs"),
-     ("algo.normalize_rewards=maybe", "algo.normalize_rewards")],
+    [
+        ("algo.lr=abc", "algo.lr"),
+        ("env.num_envs=x", "env.num_envs"),
+        ("algo.epochs=1.5", "algo.epochs"),
+        ("algo.normalize_rewards=maybe", "algo.normalize_rewards"),
+    ],
 )
 def test_wrong_type_fails_at_compose(override, key):
     with pytest.raises(ConfigCompositionException) as err:
@@ -267,8 +275,10 @@ SMALL = ["experiment=smoke", "logger=none", "env.num_envs=2", "env.num_threads=1
         (["algo.frames_per_batch=65", "algo.minibatch_size=65"], "multiple of env.num_envs"),
         (["algo.frames_per_batch=64", "algo.minibatch_size=48"], "must divide algo.frames_per_batch"),
         (["algo.frames_per_batch=64", "algo.minibatch_size=128"], "must divide algo.frames_per_batch"),
-        (["algo.frames_per_batch=64", "algo.minibatch_size=32", "algo.total_frames=32"],
-         "at least algo.frames_per_batch"),
+        (
+            ["algo.frames_per_batch=64", "algo.minibatch_size=32", "algo.total_frames=32"],
+            "at least algo.frames_per_batch",
+        ),
     ],
 )
 def test_invalid_batch_sizes_fail_at_start(overrides, match, tmp_path):
@@ -318,8 +328,9 @@ def test_invalid_choices_fail_at_start(override, match, tmp_path):
 
 
 def test_arch_bound_must_match_the_env(tmp_path, decoder_checkpoints):
-    cfg = make_config(SMALL + ["arch=locomotion", f"decoder.checkpoint={decoder_checkpoints['locomotion']}",
-                               "decoder.max_latent=2.0"])
+    cfg = make_config(
+        SMALL + ["arch=locomotion", f"decoder.checkpoint={decoder_checkpoints['locomotion']}", "decoder.max_latent=2.0"]
+    )
     with pytest.raises(ValueError, match="arch.action_bound"):
         _run(cfg, tmp_path)
 
@@ -351,9 +362,7 @@ def _get(cfg, path):
     return OmegaConf.to_container(cfg) if OmegaConf.is_config(cfg) else cfg
 
 
-@pytest.mark.parametrize(
-    "group,option", [(g, o) for g in GROUPS for o in options(g)], ids=lambda v: str(v)
-)
+@pytest.mark.parametrize("group,option", [(g, o) for g in GROUPS for o in options(g)], ids=lambda v: str(v))
 def test_every_option_value_arrives_under_the_default_experiment(group, option):
     """An experiment that repeated a group's values would override every other option of it."""
     cfg = compose_config([f"{group}={option}"])
@@ -438,7 +447,9 @@ def test_configs_saved_with_the_old_height_goal_still_load():
 
     saved = OmegaConf.to_container(OmegaConf.structured(make_config()))
     saved["reward"]["height_goal"] = None  # what runs saved before the height goal was one setting
-    assert upgrade_saved_config(saved)["reward"] == OmegaConf.to_container(OmegaConf.structured(make_config()))["reward"]
+    assert (
+        upgrade_saved_config(saved)["reward"] == OmegaConf.to_container(OmegaConf.structured(make_config()))["reward"]
+    )
     assert "height_goal" in saved["reward"]  # the saved dict itself is left as it was
     saved["reward"]["height_goal"] = 1.07
     cfg = config_from_dict(saved, "old run")

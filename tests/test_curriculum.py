@@ -6,10 +6,19 @@ from footsteps.task.curriculum import StairsCurriculum
 CURRICULUM = StairsCurriculum()
 
 
-@pytest.mark.parametrize("frames, height", [
-    (0, 0.0), (29_999_999, 0.0), (30e6, 0.0), (40e6, 0.02), (55e6, 0.05), (79e6, 0.098),
-    (80e6, 0.1), (100e6, 0.1),
-])
+@pytest.mark.parametrize(
+    "frames, height",
+    [
+        (0, 0.0),
+        (29_999_999, 0.0),
+        (30e6, 0.0),
+        (40e6, 0.02),
+        (55e6, 0.05),
+        (79e6, 0.098),
+        (80e6, 0.1),
+        (100e6, 0.1),
+    ],
+)
 def test_height_ramps_linearly_between_start_and_end(frames, height):
     assert CURRICULUM.height(frames) == pytest.approx(height)
 
@@ -34,10 +43,13 @@ def test_sampled_height_is_zero_before_the_ramp_and_keeps_the_random_stream():
     assert rng_a.random() == rng_b.random()
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"start_frames": 2.0, "end_frames": 1.0}, "start_frames"),
-    ({"max_height": -0.1}, "max_height"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"start_frames": 2.0, "end_frames": 1.0}, "start_frames"),
+        ({"max_height": -0.1}, "max_height"),
+    ],
+)
 def test_invalid_curriculum_is_rejected(kwargs, field):
     with pytest.raises(ValueError, match=field):
         StairsCurriculum(**kwargs)
@@ -49,8 +61,9 @@ def test_mode_curriculum_switches_the_walking_modes_of_new_episodes():
     from footsteps.task.curriculum import ModeCurriculum
     from footsteps.task.planner import PLAN_MODES
 
-    schedule = ModeCurriculum(stages=[{"frames": 100, "mode_probs": {"standing": 1.0}},
-                                      {"frames": 1000, "mode_probs": {"forward": 1.0}}])
+    schedule = ModeCurriculum(
+        stages=[{"frames": 100, "mode_probs": {"standing": 1.0}}, {"frames": 1000, "mode_probs": {"forward": 1.0}}]
+    )
     task = TaskConfig(mode_curriculum=schedule)
     task.planner.mode_probs = {"backward": 1.0, **{m: 0.0 for m in ("standing", "forward", "lateral", "curved")}}
     env = FootstepEnv(EnvConfig(num_envs=4, num_threads=1), task=task, seed=0)
@@ -71,6 +84,8 @@ def test_mode_curriculum_errors():
     from footsteps.task.curriculum import ModeCurriculum
 
     with pytest.raises(ValueError, match="increasing frames"):
-        ModeCurriculum(stages=[{"frames": 10, "mode_probs": {"standing": 1}}, {"frames": 5, "mode_probs": {"forward": 1}}])
+        ModeCurriculum(
+            stages=[{"frames": 10, "mode_probs": {"standing": 1}}, {"frames": 5, "mode_probs": {"forward": 1}}]
+        )
     with pytest.raises(ValueError, match="unknown modes"):
         ModeCurriculum(stages=[{"frames": 0, "mode_probs": {"jumping": 1}}])

@@ -210,7 +210,10 @@ EDIT_ERRORS = {
         lambda c: c["hyper_parameters"]["features_extractor_kwargs"].update(obs_rms=None),
         "without --normalize_obs",
     ),
-    "obs_rms key missing": (lambda c: _obs_rms(c).pop("walker/sensors_touch"), r"no statistics for \['walker/sensors_touch'\]"),
+    "obs_rms key missing": (
+        lambda c: _obs_rms(c).pop("walker/sensors_touch"),
+        r"no statistics for \['walker/sensors_touch'\]",
+    ),
     "obs_rms wrong size": (
         lambda c: setattr(_obs_rms(c)["walker/world_zaxis"], "mean", np.zeros(4)),
         r"obs_rms\['walker/world_zaxis'\] has mean \(4,\).*expected \(3,\)",
@@ -223,7 +226,10 @@ EDIT_ERRORS = {
     "output size": (_shrink_output, "outputs 55 actions, expected 56"),
     "layer_norm flag": (lambda c: c["hyper_parameters"].update(layer_norm=False), r"layer_norm'\] = False"),
     "decoder_layer_size": (lambda c: c["hyper_parameters"].update(decoder_layer_size=1024), "layers of 1024"),
-    "activation": (lambda c: c["hyper_parameters"].update(activation_fn="torch.nn.Hardswish"), "unsupported activation_fn"),
+    "activation": (
+        lambda c: c["hyper_parameters"].update(activation_fn="torch.nn.Hardswish"),
+        "unsupported activation_fn",
+    ),
     "observables": (_reorder_decoder_observables, "BASE_OBSERVABLES"),
     "unknown class": (
         lambda c: c["hyper_parameters"].update(extra=Mystery()),

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from hub_server import HubServer
 
 from footsteps.decoders import (
     DecoderFetchError,
@@ -25,7 +26,6 @@ from footsteps.decoders import (
 from footsteps.decoders.__main__ import main
 from footsteps.decoders.fetch import ARCHIVE_NAME, MOCAPACT_REPO
 from footsteps.decoders.testing import write_mocapact_checkpoint
-from hub_server import HubServer
 
 GENERAL = "multiclip_policy/full_dataset/model/model.ckpt"
 LOCOMOTION = "multiclip_policy/locomotion_dataset/model/model.ckpt"
@@ -151,10 +151,16 @@ def test_a_corrupt_download_is_refused_and_deleted(tmp_path, release):
 
 BAD_ARCHIVES = {
     "missing member": ({GENERAL: b"x"}, r"has no \['multiclip_policy/locomotion_dataset/model/model.ckpt'\]"),
-    "dot-dot path": ({"multiclip_policy/../../evil.sh": b"rm -rf /"}, r"unsafe member path 'multiclip_policy/../../evil.sh'"),
+    "dot-dot path": (
+        {"multiclip_policy/../../evil.sh": b"rm -rf /"},
+        r"unsafe member path 'multiclip_policy/../../evil.sh'",
+    ),
     "absolute path": ({"/etc/cron.d/evil": b"x"}, "unsafe member path '/etc/cron.d/evil'"),
     "symlink member": ({GENERAL: {"type": tarfile.SYMTYPE, "linkname": "/etc/passwd"}}, "is not a regular file"),
-    "invalid checkpoint": ({GENERAL: b"not a checkpoint", LOCOMOTION: b"nor this"}, "is not a valid decoder checkpoint"),
+    "invalid checkpoint": (
+        {GENERAL: b"not a checkpoint", LOCOMOTION: b"nor this"},
+        "is not a valid decoder checkpoint",
+    ),
 }
 
 
@@ -180,8 +186,9 @@ def test_not_a_gzip_tar(tmp_path, hub, content):
 
 def test_missing_file_on_the_hub(tmp_path, server):
     with pytest.raises(DecoderFetchError, match="could not download .*404"):
-        fetch_decoders(tmp_path / "cache", endpoint=f"{server.endpoint}/elsewhere", hub_cache=tmp_path / "hf",
-                       progress=False)
+        fetch_decoders(
+            tmp_path / "cache", endpoint=f"{server.endpoint}/elsewhere", hub_cache=tmp_path / "hf", progress=False
+        )
 
 
 def test_offline_fails_fast_with_instructions(tmp_path):
@@ -254,8 +261,20 @@ def test_default_cache_dir(monkeypatch, tmp_path):
 
 def test_cli_fetch_and_info(tmp_path, release, capsys):
     cache = tmp_path / "cache"
-    assert main(["fetch", "--cache-dir", str(cache), "--endpoint", release.server.endpoint,
-                 "--hub-cache", str(release.cache)]) == 0
+    assert (
+        main(
+            [
+                "fetch",
+                "--cache-dir",
+                str(cache),
+                "--endpoint",
+                release.server.endpoint,
+                "--hub-cache",
+                str(release.cache),
+            ]
+        )
+        == 0
+    )
     assert str(cache / "general.ckpt") in capsys.readouterr().out
     assert main(["info", str(cache / "general.ckpt")]) == 0
     out = capsys.readouterr().out
@@ -265,7 +284,9 @@ def test_cli_fetch_and_info(tmp_path, release, capsys):
 
 
 def test_cli_reports_errors(tmp_path, capsys):
-    assert main(["fetch", "--cache-dir", str(tmp_path), "--endpoint", OFFLINE, "--hub-cache", str(tmp_path / "hf")]) == 1
+    assert (
+        main(["fetch", "--cache-dir", str(tmp_path), "--endpoint", OFFLINE, "--hub-cache", str(tmp_path / "hf")]) == 1
+    )
     assert "decoder.checkpoint=PATH" in capsys.readouterr().err
     assert main(["info", str(tmp_path / "missing.ckpt")]) == 1
     assert "does not exist" in capsys.readouterr().err
@@ -275,8 +296,13 @@ def test_hf_hub_offline_is_honoured(tmp_path):
     """HF_HUB_OFFLINE=1 (read by huggingface_hub at import: a process of its own): the cache only,
     and without the archive there, the manual-install message alone."""
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HUB_CACHE": str(tmp_path / "hf"), "PYTHONPATH": str(ROOT)}
-    done = subprocess.run([sys.executable, "-m", "footsteps.decoders", "fetch", "--cache-dir", str(tmp_path / "c")],
-                          capture_output=True, text=True, env=env, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-m", "footsteps.decoders", "fetch", "--cache-dir", str(tmp_path / "c")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert done.returncode == 1
     assert "HF_HUB_OFFLINE is set" in done.stderr and "decoder.checkpoint=PATH" in done.stderr
     assert "Traceback" not in done.stderr

@@ -117,7 +117,10 @@ def test_collector_keeps_latent_and_env_gets_decoded_targets(decoder):
     env = TransformedEnv(base, LowLevelDecoder(decoder))
     steps = 5
     collector = Collector(
-        env, WideLatentPolicy(), frames_per_batch=N * steps, total_frames=N * steps,
+        env,
+        WideLatentPolicy(),
+        frames_per_batch=N * steps,
+        total_frames=N * steps,
         auto_register_policy_transforms=False,
     )
     data = next(iter(collector))
@@ -168,7 +171,6 @@ def test_decoder_weights_stay_out_of_env_state_dict(decoder):
     assert not [k for k in env.state_dict() if "mlp" in k or "obs_mean" in k]
 
 
-
 def test_moving_the_transform_moves_the_decoder(checkpoint_path):
     transform = LowLevelDecoder(MocapActDecoder.from_checkpoint(checkpoint_path))
     transform.to(torch.float64)  # .to(device) takes the same path (Module._apply)
@@ -178,10 +180,10 @@ def test_moving_the_transform_moves_the_decoder(checkpoint_path):
 
 def test_wrong_action_size_is_reported(decoder):
     with pytest.raises(ValueError, match=r"shape \(3, 55\), the decoder outputs 56"):
-        TransformedEnv(DummyWalkerEnv(action_size=55), LowLevelDecoder(decoder)).action_spec
+        _ = TransformedEnv(DummyWalkerEnv(action_size=55), LowLevelDecoder(decoder)).action_spec
 
 
 def test_missing_observation_is_reported(decoder):
     observations = {k: d for k, d in OBSERVATIONS.items() if k != "sensors_touch"}
     with pytest.raises(KeyError, match="sensors_touch"):
-        TransformedEnv(DummyWalkerEnv(observations=observations), LowLevelDecoder(decoder)).observation_spec
+        _ = TransformedEnv(DummyWalkerEnv(observations=observations), LowLevelDecoder(decoder)).observation_spec

@@ -7,8 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 from footsteps.evaluation.testing import compose_train_config
 from footsteps.training.builders import decoder_file, make_decoder
 from footsteps.training.job_folder import job_folder_name
@@ -27,8 +25,9 @@ def test_each_arch_takes_its_own_decoder_file(tmp_path):
 
 
 def test_simple_ignores_decoder_settings():
-    cfg = compose_train_config(["arch=simple", "decoder.checkpoint=/nowhere/model.ckpt",
-                                "decoder.checkpoints.locomotion=/nowhere/l.ckpt"])
+    cfg = compose_train_config(
+        ["arch=simple", "decoder.checkpoint=/nowhere/model.ckpt", "decoder.checkpoints.locomotion=/nowhere/l.ckpt"]
+    )
     assert make_decoder(cfg.decoder) is None  # no error for the missing files
 
 
@@ -49,10 +48,27 @@ def test_simple_job_of_a_mixed_sweep_trains_in_a_short_folder(tmp_path):
     decoder = tmp_path / "decoders" / "locomotion" / "model.ckpt"
     sweep = tmp_path / "sweep"
     out = subprocess.run(
-        [sys.executable, "-m", "footsteps.train", "-m", "arch=simple", f"decoder.checkpoints.locomotion={decoder}",
-         "experiment=smoke", "logger=csv", "env.num_envs=2", "algo.frames_per_batch=64",
-         "algo.minibatch_size=32", "algo.total_frames=64", "torch_threads=1", f"hydra.sweep.dir={sweep}"],
-        env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd=tmp_path, capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "footsteps.train",
+            "-m",
+            "arch=simple",
+            f"decoder.checkpoints.locomotion={decoder}",
+            "experiment=smoke",
+            "logger=csv",
+            "env.num_envs=2",
+            "algo.frames_per_batch=64",
+            "algo.minibatch_size=32",
+            "algo.total_frames=64",
+            "torch_threads=1",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert out.returncode == 0, out.stderr[-3000:]
     (job,) = [p for p in sweep.iterdir() if p.is_dir()]

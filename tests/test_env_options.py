@@ -24,7 +24,6 @@ from footsteps.envs.config import (
 )
 from footsteps.envs.factory import make_env
 from footsteps.envs.transforms import JointTargetAffine
-from footsteps.geometry import yaw_times
 from footsteps.rewards import THESIS_WEIGHTS
 from footsteps.task.planner import PlannerConfig
 from footsteps.task.termination import TERMINATION_CAUSES, TerminationTerms, tilt_cosine
@@ -132,8 +131,9 @@ def test_contact_foot_force_is_refused_on_warp():
     from footsteps.sim.model import build_humanoid_model
 
     with pytest.raises(ValueError, match="foot_force=contact is not supported with env.backend=warp"):
-        make_physics_batch(build_humanoid_model(num_step_boxes=0),
-                           EnvConfig(num_envs=1, backend="warp", foot_force="contact"), "cpu")
+        make_physics_batch(
+            build_humanoid_model(num_step_boxes=0), EnvConfig(num_envs=1, backend="warp", foot_force="contact"), "cpu"
+        )
 
 
 # -- termination terms --------------------------------------------------------------------------
@@ -241,10 +241,13 @@ def test_termination_terms_on_constructed_arrays():
     upright = np.array([[1.0, 0, 0, 0]])
     tilted = np.array([[math.cos(0.3), math.sin(0.3), 0, 0]])  # 0.6 rad about x
     turned = np.array([[math.cos(1.0), 0, 0, math.sin(1.0)]])  # pure yaw: not a tilt
-    state = {"root_height": np.array([1.1, 0.5, 1.1, 1.1]),
-             "root_quat": np.concatenate([upright, upright, tilted, turned]),
-             "self_collision": np.zeros(4, bool), "diverged": np.zeros(4, bool),
-             "step_count": np.array([10, 10, 10, 800])}
+    state = {
+        "root_height": np.array([1.1, 0.5, 1.1, 1.1]),
+        "root_quat": np.concatenate([upright, upright, tilted, turned]),
+        "self_collision": np.zeros(4, bool),
+        "diverged": np.zeros(4, bool),
+        "step_count": np.array([10, 10, 10, 800]),
+    }
     np.testing.assert_allclose(np.arccos(tilt_cosine(state["root_quat"])), [0, 0, 0.6, 0], atol=1e-7)
     terms = TerminationTerms.from_config(TerminationConfig(max_tilt=0.5))
     causes, terminated, truncated = terms(state, np.zeros(4, bool))
@@ -262,6 +265,7 @@ def test_termination_terms_on_constructed_arrays():
 
 def test_tilt_term_ends_a_stand_hold_fall_earlier_than_the_height_term():
     """Zero action (stand-hold targets): the walker tips over as an inverted pendulum."""
+
     def fall_steps(max_tilt):
         term = TerminationConfig(self_collision=False, max_tilt=max_tilt)
         env = stand_env(num_envs=4, seed=3, termination=term)
@@ -370,8 +374,7 @@ def test_spawn_frame_orientation_drops_the_spawn_yaw():
         assert np.ptp(yaw) > 0.5
         # Different yaws in the world frame, one matrix relative to the spawn heading.
         assert np.ptp(a["orientation"].numpy(), axis=0).max() > 0.3
-        np.testing.assert_allclose(b["orientation"].numpy(), b["orientation"][:1].expand(4, 9).numpy(),
-                                   atol=1e-6)
+        np.testing.assert_allclose(b["orientation"].numpy(), b["orientation"][:1].expand(4, 9).numpy(), atol=1e-6)
         # Rz(-yaw) applied to the world matrix; the z row (world_zaxis) is unchanged.
         r = a["orientation"].numpy().reshape(4, 3, 3).astype(np.float64)
         for i in range(4):
@@ -396,7 +399,7 @@ def test_asymmetric_map_reaches_the_limits_and_clips_no_sample():
         offset = torch.as_tensor(env.base_env.stand_targets(), dtype=torch.float32)
     finally:
         env.close()
-    near = (offset.abs() > 0.9)
+    near = offset.abs() > 0.9
     assert near.sum() >= 5  # stand targets at or near a limit (the knees at -0.985)
     affine = JointTargetAffine(offset, 0.5)
     asym = JointTargetAffine(offset, 0.5, action_map="asymmetric")
@@ -404,8 +407,12 @@ def test_asymmetric_map_reaches_the_limits_and_clips_no_sample():
     torch.testing.assert_close(full.joint_targets(torch.ones(56)), torch.ones(56))
     torch.testing.assert_close(full.joint_targets(-torch.ones(56)), -torch.ones(56))
     samples = (torch.randn(20000, 56, generator=torch.Generator().manual_seed(0)) * 0.15).clamp(-1, 1)
-    clipped = lambda t: ((t.joint_targets(samples).abs() >= 1.0) | (  # noqa: E731
-        (offset + 0.5 * samples).abs() >= 1.0) * (t is affine)).float().mean(0)
+
+    def clipped(t):
+        at_limit = t.joint_targets(samples).abs() >= 1.0
+        unclipped_at_limit = ((offset + 0.5 * samples).abs() >= 1.0) * (t is affine)
+        return (at_limit | unclipped_at_limit).float().mean(0)
+
     assert clipped(affine)[near].max() > 0.4  # about half the samples at the nearest limit
     hits = asym.joint_targets(samples).abs() >= 1.0
     assert hits.float().mean() == 0.0
@@ -446,8 +453,7 @@ def _reward_cfg(**action_term):
 def test_action_term_on_the_mean_action_ignores_the_exploration_noise():
     cfg = EnvConfig(num_envs=2, num_threads=1, termination=NO_COLLISION)
     sampled = make_env(cfg, STANDING, _reward_cfg(), seed=0, action_offset="stand")
-    mean = make_env(cfg, STANDING, _reward_cfg(params={"mean_action": True}), seed=0,
-                    action_offset="stand")
+    mean = make_env(cfg, STANDING, _reward_cfg(params={"mean_action": True}), seed=0, action_offset="stand")
     try:
         noise = torch.Generator().manual_seed(0)
         ta, tb = sampled.reset(), mean.reset()
@@ -472,8 +478,7 @@ def test_mean_action_needs_joint_target_actions():
     assert uses_mean_action(_reward_cfg(params={"mean_action": True}))
     assert not uses_mean_action(_reward_cfg())
     with pytest.raises(ValueError, match="mean_action needs the policy's mean as joint targets"):
-        make_env(EnvConfig(num_envs=1), reward=_reward_cfg(params={"mean_action": True}),
-                 decoder=torch.nn.Identity())
+        make_env(EnvConfig(num_envs=1), reward=_reward_cfg(params={"mean_action": True}), decoder=torch.nn.Identity())
 
 
 def test_ramped_weight_follows_set_progress():
@@ -496,15 +501,18 @@ def test_ramped_weight_follows_set_progress():
 # -- config checks and experiment=paper ---------------------------------------------------------
 
 
-@pytest.mark.parametrize("override,match", [
-    ("env.termination.max_tilt=-0.2", "env.termination.max_tilt"),
-    ("env.foot_force=sensor", "env.foot_force must be one of"),
-    ("env.orientation_frame=heading", "env.orientation_frame"),
-    ("arch.action_map=tanh", "arch.action_map='tanh' is not one of"),
-    ("env.randomization.push_interval=[3.0,2.0]", "push_interval"),
-    ("env.randomization.joint_velocity=-1", "joint_velocity"),
-    ("reward.terms.action.ramp_frames=-5", "ramp_frames"),
-])
+@pytest.mark.parametrize(
+    "override,match",
+    [
+        ("env.termination.max_tilt=-0.2", "env.termination.max_tilt"),
+        ("env.foot_force=sensor", "env.foot_force must be one of"),
+        ("env.orientation_frame=heading", "env.orientation_frame"),
+        ("arch.action_map=tanh", "arch.action_map='tanh' is not one of"),
+        ("env.randomization.push_interval=[3.0,2.0]", "push_interval"),
+        ("env.randomization.joint_velocity=-1", "joint_velocity"),
+        ("reward.terms.action.ramp_frames=-5", "ramp_frames"),
+    ],
+)
 def test_out_of_range_options_are_reported(override, match):
     """At compose (the env dataclasses check themselves) or by config_problems."""
     from test_configs import make_config
@@ -548,13 +556,22 @@ def test_experiment_paper_is_the_thesis_env_task_and_reward(arch):
     assert list(env.observation_keys)[-2:] == ["clock", "footsteps"]
     assert len(env.observation_keys) == 15
     assert {k: t.weight for k, t in reward.terms.items()} == THESIS_WEIGHTS
-    assert all(t.ramp_frames == 0 and not t.params.get("mean_action", False)
-               for t in reward.terms.values())
-    assert dict(task.planner.mode_probs) == {"standing": 0.05, "forward": 0.3, "backward": 0.2,
-                                             "lateral": 0.3, "curved": 0.15}
+    assert all(t.ramp_frames == 0 and not t.params.get("mean_action", False) for t in reward.terms.values())
+    assert dict(task.planner.mode_probs) == {
+        "standing": 0.05,
+        "forward": 0.3,
+        "backward": 0.2,
+        "lateral": 0.3,
+        "curved": 0.15,
+    }
     planner = task.planner
-    assert (planner.step_length, planner.backward_step_length, planner.lateral_step_length,
-            planner.step_width, planner.num_steps) == (0.3, 0.1, 0.4, 0.15, 20)
+    assert (
+        planner.step_length,
+        planner.backward_step_length,
+        planner.lateral_step_length,
+        planner.step_width,
+        planner.num_steps,
+    ) == (0.3, 0.1, 0.4, 0.15, 20)
     assert (task.phase.swing_duration, task.phase.stance_duration, task.phase.shrink) == (0.75, 0.35, 0.1)
     assert (task.targets.radius, task.targets.dwell_time) == (0.2, 0.75)
     assert (task.curriculum.start_frames, task.curriculum.end_frames) == (30e6, 80e6)

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 import yaml
 from PIL import Image
+from wandb_records import run_info, wait_for_step
 
 from footsteps.evaluation.joints import TABLE_JOINTS
 from footsteps.evaluation.metrics import METRICS, is_finite_metric
@@ -29,13 +30,15 @@ from footsteps.evaluation.pipeline import PLOT_FILES, evaluate_run
 from footsteps.evaluation.runs import RunError
 from footsteps.evaluation.schema import EvaluateConfig
 from footsteps.evaluation.testing import smoke_run
-from wandb_records import run_info, wait_for_step
 
 ROOT = Path(__file__).resolve().parents[1]
 ARCHS = ("simple", "locomotion", "general")
 # Two modes per arch, stairs among them (forward plans at full curriculum height).
-ARCH_MODES = {"simple": ["forward", "lateral"], "locomotion": ["forward", "standing"],
-              "general": ["stairs", "backward"]}
+ARCH_MODES = {
+    "simple": ["forward", "lateral"],
+    "locomotion": ["forward", "standing"],
+    "general": ["stairs", "backward"],
+}
 TINY = dict(episodes=1, max_steps=30, video=False, wandb=False)
 
 
@@ -113,7 +116,7 @@ def test_plots_are_images_and_report_references_them(evaluated, arch):
     result, out = evaluated[arch]
     html = (out / "report.html").read_text()
     assert set(result["plots"]) == set(PLOT_FILES)
-    for name, rel in result["plots"].items():
+    for rel in result["plots"].values():
         check_png(out / rel)
         assert f'href="{rel}"' in html, f"report does not link {rel}"
         # and embeds the very same image
@@ -126,7 +129,7 @@ def test_plots_are_images_and_report_references_them(evaluated, arch):
 
 def test_modes_are_forced(evaluated):
     seen = {}
-    for arch, (_result, out) in evaluated.items():
+    for _result, out in evaluated.values():
         for line in (out / "episodes.csv").read_text().splitlines()[1:]:
             mode, plan_mode = line.split(",")[:2]
             seen.setdefault(mode, set()).add(plan_mode)
@@ -144,16 +147,21 @@ def test_deterministic_and_default_out_dir(runs, tmp_path):
     assert Path(first["out_dir"]) == run / "eval" and (run / "eval" / "report.html").is_file()
     # the same seed gives the same episodes; a checkpoint file works as run= too and finds
     # its run's config and metrics.csv
-    again = evaluate_run(EvaluateConfig(**{**cfg.__dict__, "run": str(run / "checkpoints" / "checkpoint.pt"),
-                                           "out_dir": str(tmp_path / "again")}))
+    again = evaluate_run(
+        EvaluateConfig(
+            **{**cfg.__dict__, "run": str(run / "checkpoints" / "checkpoint.pt"), "out_dir": str(tmp_path / "again")}
+        )
+    )
     assert again["modes"] == first["modes"] and again["run"] == str(run)
     assert again["table_8_1"] == first["table_8_1"]
 
 
 def gl_renders() -> bool:
     """Whether MuJoCo can render here with this MUJOCO_GL, tried in a fresh process."""
-    code = ("import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/>"
-            "</worldbody></mujoco>'); r = mujoco.Renderer(m, 8, 8); r.update_scene(mujoco.MjData(m)); r.render()")
+    code = (
+        'import mujoco; m = mujoco.MjModel.from_xml_string(\'<mujoco><worldbody><geom size="1"/>'
+        "</worldbody></mujoco>'); r = mujoco.Renderer(m, 8, 8); r.update_scene(mujoco.MjData(m)); r.render()"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120)
     return done.returncode == 0
 
@@ -161,8 +169,9 @@ def gl_renders() -> bool:
 def test_video_and_wandb(runs, tmp_path):
     run = shutil.copytree(runs["simple"], tmp_path / "run")
     (run / "wandb_run_id").write_text("evaltest01")  # as if trained with logger=wandb
-    cfg = EvaluateConfig(run=str(run), modes=["forward"], episodes=1, max_steps=12, video=True,
-                         wandb=None, wandb_mode="offline")
+    cfg = EvaluateConfig(
+        run=str(run), modes=["forward"], episodes=1, max_steps=12, video=True, wandb=None, wandb_mode="offline"
+    )
     cfg.render.width, cfg.render.height = 96, 72
     result = evaluate_run(cfg)
     out = run / "eval"
@@ -245,7 +254,11 @@ def test_cli_reports_bad_run_clearly(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.run(
         [sys.executable, "-m", "footsteps.evaluate", f"run={tmp_path}", "episodes=1"],
-        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=120,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=120,
     )
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert f"{tmp_path} is not a training run folder" in proc.stdout + proc.stderr
@@ -263,12 +276,27 @@ def make_trace(T=6, terminated=True, reached=3, **kw):
     target_xy[:, 0] = [0.0, 0.0]  # T1: still the footstep under the left foot
     target_xy[:, 1] = [1.0, -0.2]  # T2: where the right foot should land -> 0.3 m off
     fields = dict(
-        mode="forward", plan_mode="forward", episode=0, env_index=0, length=T,
-        terminated=terminated, truncated=not terminated, footsteps_reached=reached, plan_length=20,
-        reward=np.full(T, 0.5), reward_terms={"step": np.full(T, 0.2)},
-        joint_torque=np.zeros((T, 56)), joint_speed=np.zeros((T, 56)), foot_speed=np.zeros((T, 2)),
-        foot_force=np.zeros((T, 2)), foot_contact=contact, initial_contact=np.array([True, True]),
-        foot_xy=foot_xy, target_xy=target_xy, plan_xy=np.zeros((20, 2)), root_xy=np.zeros((T, 2)),
+        mode="forward",
+        plan_mode="forward",
+        episode=0,
+        env_index=0,
+        length=T,
+        terminated=terminated,
+        truncated=not terminated,
+        footsteps_reached=reached,
+        plan_length=20,
+        reward=np.full(T, 0.5),
+        reward_terms={"step": np.full(T, 0.2)},
+        joint_torque=np.zeros((T, 56)),
+        joint_speed=np.zeros((T, 56)),
+        foot_speed=np.zeros((T, 2)),
+        foot_force=np.zeros((T, 2)),
+        foot_contact=contact,
+        initial_contact=np.array([True, True]),
+        foot_xy=foot_xy,
+        target_xy=target_xy,
+        plan_xy=np.zeros((20, 2)),
+        root_xy=np.zeros((T, 2)),
     )
     fields.update(kw)
     return EpisodeTrace(**fields)
@@ -277,8 +305,10 @@ def make_trace(T=6, terminated=True, reached=3, **kw):
 def test_mode_metrics_on_constructed_episodes():
     from footsteps.evaluation.metrics import mode_metrics, touchdown_distances
 
-    first, second = make_trace(), make_trace(T=4, terminated=False, reached=20, reward=np.ones(4),
-                                             reward_terms={"step": np.ones(4)})
+    first, second = (
+        make_trace(),
+        make_trace(T=4, terminated=False, reached=20, reward=np.ones(4), reward_terms={"step": np.ones(4)}),
+    )
     assert touchdown_distances(first) == pytest.approx([0.3])  # the nearer target, T2
     m = mode_metrics([first, second])
     assert m["episodes"] == 2 and m["touchdowns"] == 1.0

@@ -13,10 +13,19 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def train_cli(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess:
-    args = [sys.executable, "-m", "footsteps.train", "experiment=smoke", "logger=csv",
-            f"run_dir={tmp_path / 'run'}", f"hydra.run.dir={tmp_path / 'hydra'}", *overrides]
-    return subprocess.run(args, env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd=tmp_path,
-                          capture_output=True, text=True, timeout=300)
+    args = [
+        sys.executable,
+        "-m",
+        "footsteps.train",
+        "experiment=smoke",
+        "logger=csv",
+        f"run_dir={tmp_path / 'run'}",
+        f"hydra.run.dir={tmp_path / 'hydra'}",
+        *overrides,
+    ]
+    return subprocess.run(
+        args, env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
 
 
 def test_bad_input_is_one_message_and_status_2(tmp_path):
@@ -58,14 +67,18 @@ def test_compare_names_mixed_evaluation_settings(caplog):
     from footsteps.evaluation.comparison import _warn_on_mixed_settings, mixed_settings
 
     def entry(label, **settings):
-        return {"label": label, "metrics": {"settings": {"episodes": 10, "max_steps": 800,
-                                                         "modes": ["forward"], "seed": 0, **settings}}}
+        return {
+            "label": label,
+            "metrics": {"settings": {"episodes": 10, "max_steps": 800, "modes": ["forward"], "seed": 0, **settings}},
+        }
 
     same = [entry("a"), entry("b")]
     assert mixed_settings(same) == {}
     mixed = [entry("a"), entry("b", episodes=2, modes=["forward", "stairs"])]
-    assert mixed_settings(mixed) == {"episodes": {"a": 10, "b": 2},
-                                     "modes": {"a": ["forward"], "b": ["forward", "stairs"]}}
+    assert mixed_settings(mixed) == {
+        "episodes": {"a": 10, "b": 2},
+        "modes": {"a": ["forward"], "b": ["forward", "stairs"]},
+    }
     with caplog.at_level(logging.WARNING):
         _warn_on_mixed_settings(mixed)
     assert "different episodes (a: 10, b: 2)" in caplog.text and "different modes" in caplog.text
@@ -73,7 +86,13 @@ def test_compare_names_mixed_evaluation_settings(caplog):
 
 def test_no_divisibility_warning_from_the_collector(tmp_path):
     # 100 M thesis frames are not a multiple of 57,600: the collector is asked for whole batches.
-    out = train_cli(tmp_path, "env.num_envs=2", "algo.frames_per_batch=64", "algo.minibatch_size=32",
-                    "algo.total_frames=100", "torch_threads=1")
+    out = train_cli(
+        tmp_path,
+        "env.num_envs=2",
+        "algo.frames_per_batch=64",
+        "algo.minibatch_size=32",
+        "algo.total_frames=100",
+        "torch_threads=1",
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     assert "divisible" not in out.stderr + out.stdout

@@ -28,32 +28,42 @@ def test_band_is_the_mean_and_std_over_runs_on_shared_steps():
 
 def curves(offset):
     steps = np.arange(1, 21) * 512.0
-    return {"train/episode_length": (steps, 10 + offset + np.sin(steps / 2000)),
-            "train/episode_reward": (steps, offset + np.cos(steps / 2000))}
+    return {
+        "train/episode_length": (steps, 10 + offset + np.sin(steps / 2000)),
+        "train/episode_reward": (steps, offset + np.cos(steps / 2000)),
+    }
 
 
 @pytest.mark.parametrize("grouped", [True, False])
 def test_learning_curves_band_and_per_seed(tmp_path, grouped):
     runs = {"simple/seed0": curves(0), "simple/seed1": curves(2), "locomotion/seed0": curves(5)}
     if grouped:
-        kwargs = dict(groups={"simple": ["simple/seed0", "simple/seed1"], "locomotion": ["locomotion/seed0"]},
-                      colors={"simple": "tab:red", "locomotion": "tab:blue"})
+        kwargs = dict(
+            groups={"simple": ["simple/seed0", "simple/seed1"], "locomotion": ["locomotion/seed0"]},
+            colors={"simple": "tab:red", "locomotion": "tab:blue"},
+        )
     else:
-        kwargs = dict(colors={k: "tab:red" for k in runs}, styles={"simple/seed0": "-", "simple/seed1": "--",
-                                                                   "locomotion/seed0": "-"})
+        kwargs = dict(
+            colors={k: "tab:red" for k in runs},
+            styles={"simple/seed0": "-", "simple/seed1": "--", "locomotion/seed0": "-"},
+        )
     path = plots.plot_learning_curves(runs, tmp_path / "fig.png", window=3, **kwargs)
     with Image.open(path) as image:
         pixels = np.asarray(image.convert("RGB"))
     # the legend sits under the panels: the bottom strip of the figure is not blank
-    assert (pixels[-int(0.1 * len(pixels)):] < 200).any()
+    assert (pixels[-int(0.1 * len(pixels)) :] < 200).any()
     if grouped:  # the band is drawn: a light red fill (alpha 0.2 over white) is present
         light_red = (pixels[..., 0] > 230) & (pixels[..., 1] > 180) & (pixels[..., 1] < 225)
         assert light_red.sum() > 500
 
 
 def test_phase_legend_names_each_phase_once():
-    assert plots.PHASE_LEGEND == ["DS (double support)", "LSS (left single support)",
-                                  "RSS (right single support)", "flight"]
+    assert plots.PHASE_LEGEND == [
+        "DS (double support)",
+        "LSS (left single support)",
+        "RSS (right single support)",
+        "flight",
+    ]
 
 
 def test_bar_labels_show_zero_bars(tmp_path):
@@ -71,10 +81,13 @@ def test_video_overlay_text_and_drawing():
     from footsteps.evaluation.video import draw_overlay, overlay_text
     from footsteps.task.planner import PLAN_MODES
 
-    output = TensorDict({
-        "task": {"mode": torch.tensor([PLAN_MODES.index("forward"), 0]), "plan": torch.zeros(2, 12, 4)},
-        "footsteps_reached": torch.tensor([[3], [0]]),
-    }, batch_size=[2])
+    output = TensorDict(
+        {
+            "task": {"mode": torch.tensor([PLAN_MODES.index("forward"), 0]), "plan": torch.zeros(2, 12, 4)},
+            "footsteps_reached": torch.tensor([[3], [0]]),
+        },
+        batch_size=[2],
+    )
     assert overlay_text(output, 17) == "forward  step 17  footsteps 3/12"
     frame = np.full((180, 240, 3), 128, np.uint8)
     drawn = draw_overlay(frame, "forward  step 17  footsteps 3/12")
@@ -110,10 +123,13 @@ def test_the_whole_plan_is_drawn_in_the_scene():
 
     from footsteps.envs.render import PLAN_RGBA, add_plan_markers
 
-    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='1 1 0.1' type='plane'/></worldbody></mujoco>")
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><geom size='1 1 0.1' type='plane'/></worldbody></mujoco>"
+    )
     scene = mujoco.MjvScene(model, maxgeom=20)
-    mujoco.mjv_updateScene(model, mujoco.MjData(model), mujoco.MjvOption(), None, mujoco.MjvCamera(),
-                           mujoco.mjtCatBit.mjCAT_ALL, scene)
+    mujoco.mjv_updateScene(
+        model, mujoco.MjData(model), mujoco.MjvOption(), None, mujoco.MjvCamera(), mujoco.mjtCatBit.mjCAT_ALL, scene
+    )
     before = scene.ngeom
     plan = np.array([[0.0, 0.1, 0.0, 0.0], [0.3, -0.1, 0.0, 0.0], [0.6, 0.1, 0.15, 0.0]])
     add_plan_markers(scene, plan, reached=1)
@@ -122,7 +138,8 @@ def test_the_whole_plan_is_drawn_in_the_scene():
     assert np.allclose(added[0].rgba, PLAN_RGBA[True]) and np.allclose(added[2].rgba, PLAN_RGBA[False])
     assert np.allclose([g.pos[0] for g in added], plan[:, 0]) and added[2].pos[2] > 0.15  # on the tread
     full = mujoco.MjvScene(model, maxgeom=before + 1)
-    mujoco.mjv_updateScene(model, mujoco.MjData(model), mujoco.MjvOption(), None, mujoco.MjvCamera(),
-                           mujoco.mjtCatBit.mjCAT_ALL, full)
+    mujoco.mjv_updateScene(
+        model, mujoco.MjData(model), mujoco.MjvOption(), None, mujoco.MjvCamera(), mujoco.mjtCatBit.mjCAT_ALL, full
+    )
     add_plan_markers(full, plan, reached=0)  # no room: stops at the scene's capacity
     assert full.ngeom == full.maxgeom

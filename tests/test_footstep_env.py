@@ -41,8 +41,7 @@ def hold_action(env) -> torch.Tensor:
     hm = env.hm
     low, high = hm.joint_range.T
     q = env.physics.arrays.qpos[:, hm.joint_qpos_adr]
-    return torch.as_tensor(np.clip((2 * q - (high + low)) / (high - low), -1, 1),
-                           dtype=torch.float32)
+    return torch.as_tensor(np.clip((2 * q - (high + low)) / (high - low), -1, 1), dtype=torch.float32)
 
 
 def step_holding(env, td, steps=1):
@@ -76,8 +75,7 @@ def quat_yaw(q):
 
 def reset_mask(env, mask) -> TensorDict:
     n = base_of(env).cfg.num_envs
-    return TensorDict({"_reset": torch.as_tensor(mask, dtype=torch.bool).reshape(n, 1)},
-                      batch_size=[n])
+    return TensorDict({"_reset": torch.as_tensor(mask, dtype=torch.bool).reshape(n, 1)}, batch_size=[n])
 
 
 # -- fixtures (each env compiled once per module) -------------------------------------------
@@ -127,11 +125,23 @@ def test_observation_assembly_order_and_size():
     try:
         keys = list(base_of(env).cfg.observation_keys)
         assert keys == [*WALKER_OBSERVABLES, "clock", "footsteps"]
-        sizes = {"joints_pos": 56, "joints_vel": 56, "actuator_activation": 56, "body_height": 1,
-                 "end_effectors_pos": 12, "appendages_pos": 15, "world_zaxis": 3,
-                 "orientation": 9, "sensors_gyro": 3, "sensors_velocimeter": 3,
-                 "sensors_accelerometer": 3, "sensors_torque": 6, "sensors_touch": 10,
-                 "clock": 2, "footsteps": 8}
+        sizes = {
+            "joints_pos": 56,
+            "joints_vel": 56,
+            "actuator_activation": 56,
+            "body_height": 1,
+            "end_effectors_pos": 12,
+            "appendages_pos": 15,
+            "world_zaxis": 3,
+            "orientation": 9,
+            "sensors_gyro": 3,
+            "sensors_velocimeter": 3,
+            "sensors_accelerometer": 3,
+            "sensors_torque": 6,
+            "sensors_touch": 10,
+            "clock": 2,
+            "footsteps": 8,
+        }
         assert sum(sizes[k] for k in keys) == 243  # thesis Table 5.1
         td = env.reset()
         assert env.observation_spec["observation"].shape == (2, 243)
@@ -235,8 +245,7 @@ def test_first_step_terminates_when_min_root_height_is_unreachable():
 
 
 def test_a_real_fall_terminates():
-    env = FootstepEnv(
-        EnvConfig(num_envs=4, termination=TerminationConfig(self_collision=False)), seed=3)
+    env = FootstepEnv(EnvConfig(num_envs=4, termination=TerminationConfig(self_collision=False)), seed=3)
     try:
         rng = np.random.default_rng(0)
         td = env.reset()
@@ -278,15 +287,13 @@ def _cross_legs(env, i):
     d.act[hm.act_adr] = d.ctrl[:] = np.clip((2 * q - (high + low)) / (high - low), -1, 1)
     mujoco.mj_forward(hm.model, d)
     walker = hm.walker_geom
-    pairs = [(c.geom[0], c.geom[1], c.dist) for c in d.contact[: d.ncon]
-             if walker[c.geom[0]] and walker[c.geom[1]]]
+    pairs = [(c.geom[0], c.geom[1], c.dist) for c in d.contact[: d.ncon] if walker[c.geom[0]] and walker[c.geom[1]]]
     assert pairs and min(p[2] for p in pairs) < -0.05  # a deep self-contact
 
 
 @pytest.mark.parametrize("enabled", [True, False])
 def test_self_collision_terminates(enabled):
-    env = FootstepEnv(
-        EnvConfig(num_envs=2, termination=TerminationConfig(self_collision=enabled)), seed=0)
+    env = FootstepEnv(EnvConfig(num_envs=2, termination=TerminationConfig(self_collision=enabled)), seed=0)
     try:
         td = env.reset()
         _cross_legs(env, 0)
@@ -307,12 +314,14 @@ def test_contact_summary_ignores_walker_floor_contacts(env):
     d = env.physics.datas[0]
     hm = env.hm
     assert d.ncon > 0  # feet on the floor
-    assert all(not (hm.walker_geom[c.geom[0]] and hm.walker_geom[c.geom[1]])
-               for c in d.contact[: d.ncon])
+    assert all(not (hm.walker_geom[c.geom[0]] and hm.walker_geom[c.geom[1]]) for c in d.contact[: d.ncon])
     assert not env.physics.contacts.self_collision[0]
     # The lowest foot-floor contact is found.
-    foot_floor = [c.pos[2] for c in d.contact[: d.ncon]
-                  if (hm.foot_geom_side[c.geom[0]] >= 0) != (hm.foot_geom_side[c.geom[1]] >= 0)]
+    foot_floor = [
+        c.pos[2]
+        for c in d.contact[: d.ncon]
+        if (hm.foot_geom_side[c.geom[0]] >= 0) != (hm.foot_geom_side[c.geom[1]] >= 0)
+    ]
     assert env.physics.contacts.ground_z[0] == pytest.approx(min(foot_floor))
 
 
@@ -354,8 +363,16 @@ def test_outputs_are_not_aliased_to_env_state(env):
     kept = first.clone()
     second = step_holding(env, first.clone())
     env.reset()
-    for key in ("step_count", "footsteps_reached", "terminated", "truncated", "done",
-                *WALKER_OBSERVABLES, "clock", "footsteps"):
+    for key in (
+        "step_count",
+        "footsteps_reached",
+        "terminated",
+        "truncated",
+        "done",
+        *WALKER_OBSERVABLES,
+        "clock",
+        "footsteps",
+    ):
         assert torch.equal(first[key], kept[key]), key
     assert first["step_count"].flatten().tolist() == [1] * 4
     assert second["step_count"].flatten().tolist() == [2] * 4
@@ -485,8 +502,9 @@ def _rollout(env, steps, seed):
     td = env.reset()
     outs = [td.clone()]
     for _ in range(steps):
-        td["action"] = (hold_action(env) + torch.as_tensor(
-            rng.uniform(-0.2, 0.2, (env.cfg.num_envs, 56)), dtype=torch.float32)).clamp(-1, 1)
+        td["action"] = (
+            hold_action(env) + torch.as_tensor(rng.uniform(-0.2, 0.2, (env.cfg.num_envs, 56)), dtype=torch.float32)
+        ).clamp(-1, 1)
         td = env.step(td)["next"]
         outs.append(td.clone())
     return outs
@@ -544,8 +562,9 @@ def test_randomization_ranges_over_many_resets():
             assert not np.any(env.physics.arrays.qvel)
             assert (td["step_count"] == 0).all()
             # The walker stands upright at the stand pose's height above the spawn ground.
-            np.testing.assert_allclose(td["body_height"].flatten().numpy(),
-                                       env.stand.root_height + env.episode.ground_z, atol=1e-5)
+            np.testing.assert_allclose(
+                td["body_height"].flatten().numpy(), env.stand.root_height + env.episode.ground_z, atol=1e-5
+            )
         xy, yaw, rel = np.concatenate(xy), np.concatenate(yaw), np.concatenate(rel)
         phases, clocks = np.concatenate(phases), np.concatenate(clocks)
         assert (np.abs(xy) <= 2.5).all() and np.abs(xy).max() > 2.0
@@ -553,16 +572,14 @@ def test_randomization_ranges_over_many_resets():
         assert yaw.min() < -2.5 and yaw.max() > 2.5
         assert rel.max() > 0.015 and rel.max() <= 0.02 + 1e-9  # the noise spans +-2 % of q0
         assert set(phases.tolist()) == allowed_phases
-        expected = np.stack([np.sin(2 * np.pi * phases / period),
-                             np.cos(2 * np.pi * phases / period)], -1)
+        expected = np.stack([np.sin(2 * np.pi * phases / period), np.cos(2 * np.pi * phases / period)], -1)
         np.testing.assert_allclose(clocks, expected, atol=1e-6)
     finally:
         env.close()
 
 
 def test_randomization_can_be_switched_off():
-    rand = RandomizationConfig(spawn_xy=0.0, spawn_yaw=0.0, joint_fraction=0.0,
-                               initial_phase=[0.5])
+    rand = RandomizationConfig(spawn_xy=0.0, spawn_yaw=0.0, joint_fraction=0.0, initial_phase=[0.5])
     env = FootstepEnv(EnvConfig(num_envs=3, randomization=rand), seed=0)
     try:
         env.reset()
@@ -570,8 +587,7 @@ def test_randomization_can_be_switched_off():
         qpos = env.physics.arrays.qpos
         np.testing.assert_array_equal(qpos[:, hm.root_qpos_adr : hm.root_qpos_adr + 2], 0.0)
         np.testing.assert_allclose(heading_yaw(env), 0.0, atol=1e-12)
-        np.testing.assert_array_equal(qpos[:, hm.joint_qpos_adr],
-                                      np.broadcast_to(env.stand.joints, (3, 56)))
+        np.testing.assert_array_equal(qpos[:, hm.joint_qpos_adr], np.broadcast_to(env.stand.joints, (3, 56)))
         assert (env.episode.phase == env.clock.period // 2).all()
     finally:
         env.close()
@@ -587,8 +603,7 @@ def _check_targets(env, td):
     yaw = heading_yaw(env)
     for i, d in enumerate(env.physics.datas):
         # The markers sit at T1 and T2, turned to their yaw.
-        np.testing.assert_allclose(d.mocap_pos[hm.marker_mocap], [t1[i, :3], t2[i, :3]],
-                                   atol=1e-12)
+        np.testing.assert_allclose(d.mocap_pos[hm.marker_mocap], [t1[i, :3], t2[i, :3]], atol=1e-12)
         for m, t in zip(hm.marker_mocap, (t1[i], t2[i])):
             assert wrap(quat_yaw(d.mocap_quat[m]) - t[3]) == pytest.approx(0.0, abs=1e-9)
         # The footsteps observation is T1, T2 in the root's heading frame.
@@ -596,11 +611,9 @@ def _check_targets(env, td):
         expected = []
         for t in (t1[i], t2[i]):
             dx, dy = t[0] - root[i, 0], t[1] - root[i, 1]
-            expected += [c * dx + s * dy, -s * dx + c * dy, t[2] - root[i, 2],
-                         wrap(t[3] - yaw[i])]
+            expected += [c * dx + s * dy, -s * dx + c * dy, t[2] - root[i, 2], wrap(t[3] - yaw[i])]
         obs = td["footsteps"][i].double().numpy()
-        np.testing.assert_allclose(obs[[0, 1, 2, 4, 5, 6]], np.array(expected)[[0, 1, 2, 4, 5, 6]],
-                                   atol=1e-5)
+        np.testing.assert_allclose(obs[[0, 1, 2, 4, 5, 6]], np.array(expected)[[0, 1, 2, 4, 5, 6]], atol=1e-5)
         for j in (3, 7):
             assert wrap(obs[j] - expected[j]) == pytest.approx(0.0, abs=1e-5)
 
@@ -618,9 +631,9 @@ def test_first_target_is_under_the_stance_foot_and_walker_faces_its_heading(env)
         hm, ep = env.hm, env.episode
         t1, _ = current_targets(ep.footsteps, ep.index)
         feet = env.physics.arrays.xpos[:, hm.foot_bodies]  # left, right
-        toes = np.stack([d.xpos[[hm.model.body("walker/ltoes").id,
-                                 hm.model.body("walker/rtoes").id]]
-                         for d in env.physics.datas])
+        toes = np.stack(
+            [d.xpos[[hm.model.body("walker/ltoes").id, hm.model.body("walker/rtoes").id]] for d in env.physics.datas]
+        )
         yaw = heading_yaw(env)
         for i in range(4):
             c, s = math.cos(yaw[i]), math.sin(yaw[i])
@@ -687,12 +700,10 @@ def test_stairs_boxes_under_footsteps(stairs_env):
                         assert not inside, (i, k)  # floor-level footsteps are on the floor
                 # The walker spawns on footstep 0's ground and stands there.
                 assert ep.ground_z[i] == pytest.approx(steps[0, 2])
-                assert float(td["body_height"][i]) == pytest.approx(
-                    steps[0, 2] + env.stand.root_height, abs=1e-6)
+                assert float(td["body_height"][i]) == pytest.approx(steps[0, 2] + env.stand.root_height, abs=1e-6)
             td = step_holding(env, td, steps=5)
             assert not td["done"].any()
-            np.testing.assert_allclose(env.physics.contacts.ground_z, env.episode.footsteps[:, 0, 2],
-                                       atol=0.01)
+            np.testing.assert_allclose(env.physics.contacts.ground_z, env.episode.footsteps[:, 0, 2], atol=0.01)
             _check_targets(env, td)
         assert seen_signs == {-1.0, 1.0}  # ascending and descending both drawn
         # Back at the curriculum start the plans are flat again and every box is hidden.

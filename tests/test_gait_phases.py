@@ -4,18 +4,18 @@ import numpy as np
 import pytest
 
 from footsteps.evaluation.gait import (
-    gait_symmetry,
-    stance_durations,
     DS,
     FLIGHT,
     LSS,
     PHASES,
     RSS,
     PhaseSegment,
+    gait_symmetry,
     phase_fractions,
     phase_labels,
     phase_sequence,
     segment_phases,
+    stance_durations,
     touchdowns,
 )
 
@@ -28,7 +28,7 @@ def contacts(spec: str):
 
 
 def test_walking_cycle_reads_ds_lss_ds_rss_ds():
-    left, right = contacts("BBB" "LLLL" "BB" "RRRR" "BBB")
+    left, right = contacts("BBBLLLLBBRRRRBBB")
     segments = segment_phases(left, right)
     assert phase_sequence(segments) == [DS, LSS, DS, RSS, DS]
     assert segments == [
@@ -61,13 +61,13 @@ def test_flight_and_labels():
 
 def test_min_steps_absorbs_contact_chatter():
     # One-step contact blips inside single support (the foot bouncing) are noise.
-    left, right = contacts("BBBB" "LLRLLL" "BBBB" "RRRRBRR" "BBBB")
+    left, right = contacts("BBBBLLRLLLBBBBRRRRBRRBBBB")
     assert phase_sequence(segment_phases(left, right)) == [DS, LSS, RSS, LSS, DS, RSS, DS, RSS, DS]
     cleaned = segment_phases(left, right, min_steps=2)
     assert phase_sequence(cleaned) == [DS, LSS, DS, RSS, DS]
     assert cleaned[1] == PhaseSegment(LSS, 4, 10)  # the blip at step 6 joined the LSS before it
     # A short first segment joins the one after it.
-    first = segment_phases(*contacts("L" "BBBB" "RRRR"), min_steps=2)
+    first = segment_phases(*contacts("LBBBBRRRR"), min_steps=2)
     assert first == [PhaseSegment(DS, 0, 5), PhaseSegment(RSS, 5, 9)]
 
 
@@ -86,7 +86,7 @@ def test_phase_fractions_and_edge_cases():
 
 
 def test_touchdowns_are_contact_onsets():
-    left, right = contacts("BBLL" "BBRR" "BB")
+    left, right = contacts("BBLLBBRRBB")
     contact = np.stack([left, right], axis=1)
     onsets = touchdowns(contact, initial=[True, True])
     # Right lifts at step 2 and lands at step 4; left lifts at step 6 and lands at step 8.

@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import copy
 import csv
 import os
 import pickle
@@ -25,9 +24,11 @@ from pathlib import Path
 
 import pytest
 import torch
+from wandb_records import history, offline_runs, wait_for_step
 
 from footsteps.config_checks import ConfigError, check_config
 from footsteps.evaluation.testing import compose_train_config
+from footsteps.run_folder import LOCK_FILE as LOCK_NAME
 from footsteps.safe_files import UnsafeFileError
 from footsteps.training.checkpoint import (
     CheckpointDiskFullError,
@@ -35,18 +36,27 @@ from footsteps.training.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
-from footsteps.training.run_lock import LOCK_NAME, RunFolderBusyError, RunLock
-from wandb_records import history, offline_runs, wait_for_step
+from footsteps.training.run_lock import RunFolderBusyError, RunLock
 
 ROOT = Path(__file__).resolve().parents[1]
 FPB = 64  # frames per batch: 2 envs x 32 steps
 
 
 def tiny(run_dir: Path, *extra: str) -> list[str]:
-    return ["experiment=smoke", "logger=csv", f"run_dir={run_dir}", "env.num_envs=2",
-            f"algo.frames_per_batch={FPB}", "algo.minibatch_size=32", f"algo.total_frames={3 * FPB}",
-            "algo.hidden_sizes=[32]", "algo.target_kl=null", "checkpoint_every=1", "torch_threads=1",
-            *extra]
+    return [
+        "experiment=smoke",
+        "logger=csv",
+        f"run_dir={run_dir}",
+        "env.num_envs=2",
+        f"algo.frames_per_batch={FPB}",
+        "algo.minibatch_size=32",
+        f"algo.total_frames={3 * FPB}",
+        "algo.hidden_sizes=[32]",
+        "algo.target_kl=null",
+        "checkpoint_every=1",
+        "torch_threads=1",
+        *extra,
+    ]
 
 
 def train(run_dir: Path, *extra: str) -> dict:
@@ -99,12 +109,17 @@ def test_malicious_checkpoint_refused_on_the_command_line(trained, tmp_path):
     marker = tmp_path / "pwned"
     run = plant_payload(trained, tmp_path / "run", marker)
     env = {**os.environ, "PYTHONPATH": str(ROOT), "WANDB_MODE": "offline"}
-    for module, args in [("footsteps.train", tiny(run, f"hydra.run.dir={tmp_path / 'h'}")),
-                         ("footsteps.evaluate", [f"run={run}", "episodes=1", "max_steps=5", "video=false",
-                                                 "wandb=false", f"out_dir={tmp_path / 'eval'}"]),
-                         ("footsteps.compare", [f"runs=[{run}]", f"out_dir={tmp_path / 'cmp'}"])]:
-        out = subprocess.run([sys.executable, "-m", module, *args], env=env, cwd=tmp_path,
-                             capture_output=True, text=True, timeout=300)
+    for module, args in [
+        ("footsteps.train", tiny(run, f"hydra.run.dir={tmp_path / 'h'}")),
+        (
+            "footsteps.evaluate",
+            [f"run={run}", "episodes=1", "max_steps=5", "video=false", "wandb=false", f"out_dir={tmp_path / 'eval'}"],
+        ),
+        ("footsteps.compare", [f"runs=[{run}]", f"out_dir={tmp_path / 'cmp'}"]),
+    ]:
+        out = subprocess.run(
+            [sys.executable, "-m", module, *args], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=300
+        )
         assert out.returncode != 0, (module, out.stdout[-2000:], out.stderr[-2000:])
         assert "references os.system" in out.stderr + out.stdout, (module, out.stderr[-3000:])
         assert not marker.exists(), f"{module} ran the payload"
@@ -122,8 +137,9 @@ def test_malicious_checkpoint_refused_by_evaluate_and_compare(trained, tmp_path)
     with pytest.raises(RunError, match="references os.system"):
         evaluate_run(EvaluateConfig(run=str(run), out_dir=str(tmp_path / "e"), **settings))
     with pytest.raises(RunError, match="references os.system"):
-        compare_runs(CompareConfig(runs=[str(run)], out_dir=str(tmp_path / "c"),
-                                   evaluate=EvaluateConfig(run="", **settings)))
+        compare_runs(
+            CompareConfig(runs=[str(run)], out_dir=str(tmp_path / "c"), evaluate=EvaluateConfig(run="", **settings))
+        )
     assert not marker.exists()
 
 
@@ -240,8 +256,9 @@ def test_second_job_on_a_held_folder_fails_at_once(tmp_path):
     from footsteps.training.jobs import read_status, train_job
 
     run = tmp_path / "run"
-    holder = subprocess.Popen([sys.executable, "-c", HOLD.format(root=str(ROOT), run=str(run))],
-                              stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD.format(root=str(ROOT), run=str(run))], stdout=subprocess.PIPE, text=True
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
         cfg = compose_train_config(tiny(run))
@@ -272,9 +289,21 @@ def test_lock_from_another_host_expires_after_its_lease(tmp_path):
 def test_sweep_sharing_a_folder_never_starts(tmp_path):
     sweep = tmp_path / "sweep"
     out = subprocess.run(
-        [sys.executable, "-m", "footsteps.train", "-m", "experiment=smoke", "logger=csv",
-         "torch_threads=1,2", f"hydra.sweep.dir={sweep}"],
-        env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd=tmp_path, capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "footsteps.train",
+            "-m",
+            "experiment=smoke",
+            "logger=csv",
+            "torch_threads=1,2",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert out.returncode != 0
     text = out.stdout + out.stderr
@@ -308,19 +337,28 @@ def test_resume_with_a_changed_config_is_refused(trained, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(trained, run)
     saved_yaml = (run / "config.yaml").read_text()
-    for change, listed in [("algo.lr=0.001", "algo.lr: 0.0001 -> 0.001"),
-                           ("algo.activation=relu", "algo.activation: 'tanh' -> 'relu'"),
-                           ("seed=3", "seed: 0 -> 3"), ("arch.init_std=0.3", "arch.init_std: 0.5 -> 0.3"),
-                           ("algo.normalize_observations=false", "algo.normalize_observations: True -> False"),
-                           ("env.observation_keys=[joints_pos,clock]", "env.observation_keys")]:
+    for change, listed in [
+        ("algo.lr=0.001", "algo.lr: 0.0001 -> 0.001"),
+        ("algo.activation=relu", "algo.activation: 'tanh' -> 'relu'"),
+        ("seed=3", "seed: 0 -> 3"),
+        ("arch.init_std=0.3", "arch.init_std: 0.5 -> 0.3"),
+        ("algo.normalize_observations=false", "algo.normalize_observations: True -> False"),
+        ("env.observation_keys=[joints_pos,clock]", "env.observation_keys"),
+    ]:
         with pytest.raises(RuntimeError, match="refusing to resume") as err:
             train(run, change)
         assert listed in str(err.value), str(err.value)
         assert "new run_dir" in str(err.value) and "resume=false" in str(err.value)
         assert (run / "config.yaml").read_text() == saved_yaml
     # the allowlist: longer training, other logging, threads
-    metrics = train(run, f"algo.total_frames={4 * FPB}", "checkpoint_every=2", "logger.progress_bar=true",
-                    "env.num_threads=1", "lock_lease_s=100")
+    metrics = train(
+        run,
+        f"algo.total_frames={4 * FPB}",
+        "checkpoint_every=2",
+        "logger.progress_bar=true",
+        "env.num_threads=1",
+        "lock_lease_s=100",
+    )
     assert load_checkpoint(checkpoint_path(run))["frames"] == 4 * FPB and metrics
 
 
@@ -350,9 +388,8 @@ def checks_per_update() -> int:
 
 
 def test_history_is_cut_back_to_the_checkpoint_on_resume(tmp_path):
-    from footsteps.training.loop import Trainer
-
     from footsteps.run_folder import claim_run_folder
+    from footsteps.training.loop import Trainer
 
     run = claim_run_folder(tmp_path / "run")  # as train_job and run_training do before a Trainer
     cfg = compose_train_config(tiny(run, "logger=wandb", "checkpoint_every=2", f"algo.total_frames={4 * FPB}"))
@@ -362,12 +399,12 @@ def test_history_is_cut_back_to_the_checkpoint_on_resume(tmp_path):
             trainer.train(CrashAfter(3 * checks_per_update() + 1))
     finally:
         trainer.close()
-    steps = [int(r["step"]) for r in csv.DictReader(open(run / "metrics.csv"))]
+    steps = [int(r["step"]) for r in csv.DictReader((run / "metrics.csv").read_text().splitlines())]
     assert steps == [FPB, 2 * FPB, 3 * FPB]
     assert load_checkpoint(checkpoint_path(run))["frames"] == 2 * FPB
 
     train(run, "logger=wandb", "checkpoint_every=2", f"algo.total_frames={4 * FPB}")
-    steps = [int(r["step"]) for r in csv.DictReader(open(run / "metrics.csv"))]
+    steps = [int(r["step"]) for r in csv.DictReader((run / "metrics.csv").read_text().splitlines())]
     assert steps == [FPB, 2 * FPB, 3 * FPB, 4 * FPB]
 
     wait_for_step(run / "wandb", 4 * FPB)
@@ -402,7 +439,10 @@ def test_stop_at_any_minibatch_saves_one_point(tmp_path):
         assert obs_counts and obs_counts == pytest.approx([updates * FPB] * len(obs_counts)), (check, obs_counts)
         if updates == 1:
             for key in ("policy", "critic", "return_norm"):
-                part = (lambda state: state[key] if key == "policy" else state["learner"][key])
+
+                def part(state, key=key):
+                    return state[key] if key == "policy" else state["learner"][key]
+
                 for name, value in part(first).items():
                     assert torch.equal(part(saved)[name], value), (check, key, name)
 
@@ -441,9 +481,13 @@ def test_bad_config_fails_before_the_env_is_built(tmp_path):
     with pytest.raises(ConfigError, match="algo.gamma=1.5"):
         Trainer(compose_train_config(tiny(run, "algo.gamma=1.5")), run)
     assert not (run / "config.yaml").exists() and not (run / LOCK_NAME).exists()
-    out = subprocess.run([sys.executable, "-m", "footsteps.train", *tiny(run, "algo.epochs=0"),
-                          f"hydra.run.dir={tmp_path / 'h'}"],
-                         env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "footsteps.train", *tiny(run, "algo.epochs=0"), f"hydra.run.dir={tmp_path / 'h'}"],
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode != 0 and "algo.epochs=0 is out of range" in out.stderr
     assert "stand pose" not in out.stdout + out.stderr, "the env was built"
 
@@ -483,8 +527,17 @@ def test_evaluation_is_logged_at_the_runs_frames(trained, tmp_path):
     from footsteps.evaluation.pipeline import evaluate_run
     from footsteps.evaluation.schema import EvaluateConfig
 
-    evaluate_run(EvaluateConfig(run=str(trained), modes=["standing"], episodes=1, max_steps=5, video=False,
-                                wandb=True, out_dir=str(tmp_path / "eval")))
+    evaluate_run(
+        EvaluateConfig(
+            run=str(trained),
+            modes=["standing"],
+            episodes=1,
+            max_steps=5,
+            video=False,
+            wandb=True,
+            out_dir=str(tmp_path / "eval"),
+        )
+    )
     frames = load_checkpoint(checkpoint_path(trained))["frames"]
     wait_for_step(tmp_path / "eval", frames)
     rows = [row for f in offline_runs(tmp_path / "eval") for row in history(f)]

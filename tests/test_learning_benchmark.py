@@ -8,8 +8,15 @@ import math
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = ["env.num_envs=4", "env.num_threads=1", "torch_threads=1", "algo.frames_per_batch=256",
-        "algo.minibatch_size=128", "algo.epochs=1", "env.termination.max_steps=40"]
+TINY = [
+    "env.num_envs=4",
+    "env.num_threads=1",
+    "torch_threads=1",
+    "algo.frames_per_batch=256",
+    "algo.minibatch_size=128",
+    "algo.epochs=1",
+    "env.termination.max_steps=40",
+]
 
 
 def load_benchmark():
@@ -21,8 +28,18 @@ def load_benchmark():
 
 def test_learning_benchmark_writes_records_config_and_plot(tmp_path, capsys):
     bench = load_benchmark()
-    argv = ["--compare", "paper,fast", "--frames", "1024", "--seeds", "3", "--modes", "standing",
-            "--out", str(tmp_path)]
+    argv = [
+        "--compare",
+        "paper,fast",
+        "--frames",
+        "1024",
+        "--seeds",
+        "3",
+        "--modes",
+        "standing",
+        "--out",
+        str(tmp_path),
+    ]
     for override in TINY:
         argv += ["--set", override]
     bench.main(argv)
@@ -51,9 +68,13 @@ def test_learning_benchmark_writes_records_config_and_plot(tmp_path, capsys):
                 assert math.isclose(r["fall_rate"] + r["truncation_rate"], 1.0)
             assert r["footsteps_reached"] is not None and r["reward"] is not None
             assert r["balance_assist"] == 0.0  # off by default
-        assert set(run["thresholds"]) == {"episode_length>=100", "episode_length>=200",
-                                          "episode_length>=400", "footsteps_reached>=2",
-                                          "footsteps_reached>=5"}
+        assert set(run["thresholds"]) == {
+            "episode_length>=100",
+            "episode_length>=200",
+            "episode_length>=400",
+            "footsteps_reached>=2",
+            "footsteps_reached>=5",
+        }
         assert run["thresholds"]["episode_length>=100"]["frames"] is None  # capped at 40 steps
     assert data["runs"][1]["config"]["arch"]["action_offset"] == "stand"
     assert data["runs"][0]["config"]["arch"]["action_offset"] == "zero"
@@ -72,10 +93,12 @@ def test_learning_benchmark_writes_records_config_and_plot(tmp_path, capsys):
 
 def test_thresholds_skip_windows_the_balance_assist_helped():
     bench = load_benchmark()
-    records = [{"frames": 100, "episode_length": 800.0, "balance_assist": 1.0},
-               {"frames": 200, "episode_length": 450.0, "balance_assist": 0.2},
-               {"frames": 300, "episode_length": 150.0, "balance_assist": 0.0},
-               {"frames": 400, "episode_length": 420.0, "balance_assist": 0.0}]
+    records = [
+        {"frames": 100, "episode_length": 800.0, "balance_assist": 1.0},
+        {"frames": 200, "episode_length": 450.0, "balance_assist": 0.2},
+        {"frames": 300, "episode_length": 150.0, "balance_assist": 0.0},
+        {"frames": 400, "episode_length": 420.0, "balance_assist": 0.0},
+    ]
     assert bench.frames_to(records, "episode_length", 400) == 400
     assert bench.frames_to(records, "episode_length", 100) == 300
     assert bench.frames_to(records[:2], "episode_length", 100) is None
@@ -85,10 +108,28 @@ def test_eval_every_records_the_unassisted_deterministic_policy(tmp_path):
     """--eval-every: evaluations at the frames asked for, per mode of the run, without the assist
     that training had, and their time left out of wall_s."""
     bench = load_benchmark()
-    argv = ["--recipe", "fast", "--frames", "768", "--seeds", "0", "--modes", "standing:0.5,forward:0.5",
-            "--eval-every", "512", "--eval-episodes", "2", "--out", str(tmp_path)]
-    assist = ["task.balance_assist.stiffness=1000", "task.balance_assist.damping=200",
-              "task.balance_assist.hold_frames=100000", "task.balance_assist.end_frames=200000"]
+    argv = [
+        "--recipe",
+        "fast",
+        "--frames",
+        "768",
+        "--seeds",
+        "0",
+        "--modes",
+        "standing:0.5,forward:0.5",
+        "--eval-every",
+        "512",
+        "--eval-episodes",
+        "2",
+        "--out",
+        str(tmp_path),
+    ]
+    assist = [
+        "task.balance_assist.stiffness=1000",
+        "task.balance_assist.damping=200",
+        "task.balance_assist.hold_frames=100000",
+        "task.balance_assist.end_frames=200000",
+    ]
     for override in TINY + assist:
         argv += ["--set", override]
     bench.main(argv)
@@ -116,10 +157,21 @@ def test_evaluate_unassisted_turns_the_assist_off():
     from footsteps.training.builders import make_env
 
     bench = load_benchmark()
-    cfg, _ = bench.compose_config("fast", "simple", 1024, 0, bench.mode_overrides("standing") + TINY + [
-        "env.termination.max_steps=120", "task.balance_assist.stiffness=1000",
-        "task.balance_assist.damping=200", "task.balance_assist.hold_frames=100000",
-        "task.balance_assist.end_frames=200000"])
+    cfg, _ = bench.compose_config(
+        "fast",
+        "simple",
+        1024,
+        0,
+        bench.mode_overrides("standing")
+        + TINY
+        + [
+            "env.termination.max_steps=120",
+            "task.balance_assist.stiffness=1000",
+            "task.balance_assist.damping=200",
+            "task.balance_assist.hold_frames=100000",
+            "task.balance_assist.end_frames=200000",
+        ],
+    )
     env = make_env(cfg, seed=0)
     try:
         actor, _critic, _norm = make_models(cfg, env)

@@ -25,8 +25,7 @@ from footsteps.rewards import terms as T
 from footsteps.task.planner import PlannerConfig
 from footsteps.task.targets import TargetConfig, advance_targets, current_targets
 
-NO_RANDOMIZATION = RandomizationConfig(spawn_xy=0.0, spawn_yaw=0.0, joint_fraction=0.0,
-                                       initial_phase=[0.0])
+NO_RANDOMIZATION = RandomizationConfig(spawn_xy=0.0, spawn_yaw=0.0, joint_fraction=0.0, initial_phase=[0.0])
 
 
 def stand_action(env: FootstepEnv) -> torch.Tensor:
@@ -89,10 +88,16 @@ def test_target_radius_boundary():
     radius = TargetConfig().radius  # the configured default, FACTS 4: 0.20 m
     _, dwell, _ = advance_targets(feet, target, index, dwell, 10, radius=radius, dwell_steps=3)
     assert dwell.tolist() == [1, 0]
-    hit = lambda d: T.step(TensorDict({  # noqa: E731
-        "foot_pos": torch.tensor([[[d, 0.0, 0.0], [5.0, 0.0, 0.0]]]),
-        "target_1": torch.zeros(1, 4), "target_2": torch.zeros(1, 4),
-        "root_pos": torch.zeros(1, 3)}, batch_size=[1]), hit_weight=1.0)  # default target_radius
+
+    def hit(d):  # at the default target_radius
+        state = {
+            "foot_pos": torch.tensor([[[d, 0.0, 0.0], [5.0, 0.0, 0.0]]]),
+            "target_1": torch.zeros(1, 4),
+            "target_2": torch.zeros(1, 4),
+            "root_pos": torch.zeros(1, 3),
+        }
+        return T.step(TensorDict(state, batch_size=[1]), hit_weight=1.0)
+
     assert float(hit(0.199)) == pytest.approx(math.exp(-0.199 / 0.25), rel=1e-5)
     assert float(hit(0.201)) == 0.0
 
@@ -104,8 +109,9 @@ def _sensor(model, data, suffix: str) -> float:
     raise KeyError(suffix)
 
 
-def _independent_state(env: FootstepEnv, i: int, action: np.ndarray, prev_action: np.ndarray,
-                       prev_torque: np.ndarray, ground_z: float) -> dict:
+def _independent_state(
+    env: FootstepEnv, i: int, action: np.ndarray, prev_action: np.ndarray, prev_torque: np.ndarray, ground_z: float
+) -> dict:
     """Env i's reward state from MuJoCo's named objects, the clock and the plan, not the env's
     own reward-state code."""
     model, data = env.hm.model, env.physics.datas[i]
@@ -129,17 +135,35 @@ def _independent_state(env: FootstepEnv, i: int, action: np.ndarray, prev_action
     standing = env.episode.standing[i : i + 1]
     grf_ind = np.where(standing[:, None], 1.0, env.clock.grf_indicator(phase))[0]
     t1, t2 = current_targets(env.episode.footsteps[i : i + 1], env.episode.index[i : i + 1])
-    torque = np.array([data.sensordata[model.sensor_adr[k] + j] for k in range(model.nsensor)
-                       if model.sensor(k).type == mujoco.mjtSensor.mjSENS_TORQUE for j in range(3)])
+    torque = np.array(
+        [
+            data.sensordata[model.sensor_adr[k] + j]
+            for k in range(model.nsensor)
+            if model.sensor(k).type == mujoco.mjtSensor.mjSENS_TORQUE
+            for j in range(3)
+        ]
+    )
     state = {
-        "foot_force": force, "foot_speed": speed, "grf_indicator": grf_ind, "spd_indicator": -grf_ind,
-        "foot_pos": np.array(foot_pos), "root_pos": data.xpos[root], "root_quat": rel,
-        "head_pos": data.xpos[head], "target_1": t1[0], "target_2": t2[0], "ground_z": ground_z,
-        "body_weight": env.hm.body_weight, "action": action, "prev_action": prev_action,
-        "torque": torque, "prev_torque": prev_torque,
+        "foot_force": force,
+        "foot_speed": speed,
+        "grf_indicator": grf_ind,
+        "spd_indicator": -grf_ind,
+        "foot_pos": np.array(foot_pos),
+        "root_pos": data.xpos[root],
+        "root_quat": rel,
+        "head_pos": data.xpos[head],
+        "target_1": t1[0],
+        "target_2": t2[0],
+        "ground_z": ground_z,
+        "body_weight": env.hm.body_weight,
+        "action": action,
+        "prev_action": prev_action,
+        "torque": torque,
+        "prev_torque": prev_torque,
     }
-    return TensorDict({k: torch.as_tensor(np.asarray(v), dtype=torch.float32).unsqueeze(0)
-                       for k, v in state.items()}, batch_size=[1])
+    return TensorDict(
+        {k: torch.as_tensor(np.asarray(v), dtype=torch.float32).unsqueeze(0) for k, v in state.items()}, batch_size=[1]
+    )
 
 
 def test_reward_terms_match_the_term_functions_on_independently_derived_state(forward_env):
@@ -154,8 +178,7 @@ def test_reward_terms_match_the_term_functions_on_independently_derived_state(fo
         td["action"] = torch.as_tensor(action, dtype=torch.float32)
         out = env.step(td)["next"]
         for i in range(env.cfg.num_envs):
-            state = _independent_state(env, i, action[i], prev_action[i], prev_torque[i],
-                                       env.episode.ground_z[i])
+            state = _independent_state(env, i, action[i], prev_action[i], prev_torque[i], env.episode.ground_z[i])
             checked_phases.add(tuple(state["grf_indicator"][0].sign().tolist()))
             for name, term in T.REWARD_TERMS.items():
                 params = {"goal": env.stand.root_height} if name == "height" else {}
@@ -170,8 +193,10 @@ def test_reward_terms_match_the_term_functions_on_independently_derived_state(fo
 
 def test_running_mean_std_matches_numpy_over_merged_batches():
     rng = np.random.default_rng(0)
-    batches = [rng.normal(loc, scale, size=(n, 3)) for loc, scale, n in
-               ((0.0, 1.0, 50), (5.0, 0.1, 7), (-3.0, 4.0, 200), (1.0, 2.0, 1))]
+    batches = [
+        rng.normal(loc, scale, size=(n, 3))
+        for loc, scale, n in ((0.0, 1.0, 50), (5.0, 0.1, 7), (-3.0, 4.0, 200), (1.0, 2.0, 1))
+    ]
     rms = RunningMeanStd((3,), eps=1e-12)
     for b in batches:
         rms.update(torch.as_tensor(b))
@@ -215,10 +240,20 @@ def _trainer_and_batch(tmp_path, *extra):
 
     register_configs()
     conf = str(Path(__file__).resolve().parents[1] / "conf")
-    overrides = ["experiment=smoke", "logger=none", "env.num_envs=2", "env.num_threads=1",
-                 "torch_threads=1", "algo.epochs=1", "algo.frames_per_batch=64",
-                 "algo.minibatch_size=64", "algo.target_kl=null", "algo.lr=1e-3", "resume=false",
-                 *extra]
+    overrides = [
+        "experiment=smoke",
+        "logger=none",
+        "env.num_envs=2",
+        "env.num_threads=1",
+        "torch_threads=1",
+        "algo.epochs=1",
+        "algo.frames_per_batch=64",
+        "algo.minibatch_size=64",
+        "algo.target_kl=null",
+        "algo.lr=1e-3",
+        "resume=false",
+        *extra,
+    ]
     with initialize_config_dir(config_dir=conf, version_base="1.3"):
         cfg = OmegaConf.to_object(compose("config", overrides=overrides))
     trainer = Trainer(cfg, tmp_path / "run")
@@ -230,9 +265,19 @@ def _trainer_and_batch(tmp_path, *extra):
         trainer.policy(data)
     reward = torch.where(torch.arange(steps) % 2 == 0, 1.0, -1.0).expand(n_env, steps).unsqueeze(-1)
     ones = torch.ones(n_env, steps, 1, dtype=torch.bool)
-    data.set("next", TensorDict({
-        "observation": torch.randn(n_env, steps, obs_size), "reward": reward.clone(),
-        "done": ones, "terminated": ones, "truncated": ~ones}, batch_size=[n_env, steps]))
+    data.set(
+        "next",
+        TensorDict(
+            {
+                "observation": torch.randn(n_env, steps, obs_size),
+                "reward": reward.clone(),
+                "done": ones,
+                "terminated": ones,
+                "truncated": ~ones,
+            },
+            batch_size=[n_env, steps],
+        ),
+    )
     return trainer, data, reward
 
 
@@ -248,7 +293,7 @@ def test_one_ppo_update_raises_positive_and_lowers_negative_advantage_actions(tm
     finally:
         trainer.close()
     change = (after - before).reshape(-1)
-    positive = (reward.reshape(-1) > 0)
+    positive = reward.reshape(-1) > 0
     assert change[positive].mean() > 0
     assert change[~positive].mean() < 0
 
@@ -260,7 +305,8 @@ def test_kl_adaptive_lr_follows_the_kl_of_each_step(tmp_path, desired_kl, moves)
     from footsteps.training.checkpoint import load_checkpoint
 
     trainer, data, _ = _trainer_and_batch(
-        tmp_path, "algo.lr_schedule=kl_adaptive", f"algo.desired_kl={desired_kl}", "algo.epochs=3")
+        tmp_path, "algo.lr_schedule=kl_adaptive", f"algo.desired_kl={desired_kl}", "algo.epochs=3"
+    )
     try:
         metrics = trainer.learner.update(data.clone(), stop=False)
         steps = int(metrics["loss/minibatch_steps"])

@@ -16,8 +16,14 @@ from footsteps.task.planner import PlannerConfig
 
 KEYS = [*WALKER_OBSERVABLES, "clock", "footsteps"]
 # Contact-force driven entries: the model's few-mm asymmetry moves contact forces most.
-LOOSE = {"joints_vel", "sensors_accelerometer", "sensors_gyro", "sensors_velocimeter",
-         "sensors_torque", "sensors_touch"}
+LOOSE = {
+    "joints_vel",
+    "sensors_accelerometer",
+    "sensors_gyro",
+    "sensors_velocimeter",
+    "sensors_torque",
+    "sensors_touch",
+}
 # 2 * (0.75 + 0.36) / 0.03 = 74 steps per cycle: even, so half a cycle is a whole phase shift.
 EVEN_CLOCK = PhaseConfig(swing_duration=0.75, stance_duration=0.36)
 
@@ -38,7 +44,8 @@ def maps(env):
 def test_mirror_of_mirror_is_the_identity(env, maps):
     obs = maps.observation(KEYS)
     assert len(obs) == env.observation_spec["joints_pos"].shape[-1] * 3 + sum(
-        env.observation_spec[k].shape[-1] for k in KEYS[3:])
+        env.observation_spec[k].shape[-1] for k in KEYS[3:]
+    )
     x = torch.randn(5, len(obs), dtype=torch.float64)
     torch.testing.assert_close(obs(obs(x)), x)
     a = torch.rand(5, 56, dtype=torch.float64) * 2 - 1
@@ -149,6 +156,7 @@ def test_mirror_loss_is_zero_for_an_equivariant_policy_and_trains_towards_it(map
     loss = MirrorLoss(maps, KEYS, net)
     obs = torch.randn(64, n, dtype=torch.float64)
     from tensordict import TensorDict
+
     batch = TensorDict({"observation": obs}, batch_size=[64])
     # Symmetrized: f(x) = (g(x) + A g(M x)) / 2 with the affine action map A is exactly equivariant.
     a = maps.action
@@ -168,18 +176,28 @@ def test_mirror_loss_is_zero_for_an_equivariant_policy_and_trains_towards_it(map
 
 
 def test_trainer_adds_the_mirror_loss(tmp_path):
+    from pathlib import Path
+
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
     from footsteps.config import register_configs
     from footsteps.training.loop import Trainer
-    from pathlib import Path
 
     register_configs()
     conf = str(Path(__file__).resolve().parents[1] / "conf")
-    overrides = ["experiment=smoke", "logger=none", "env.num_envs=2", "env.num_threads=1",
-                 "torch_threads=1", "algo.frames_per_batch=64", "algo.minibatch_size=32",
-                 "algo.total_frames=64", "algo.mirror_coef=0.5", "resume=false"]
+    overrides = [
+        "experiment=smoke",
+        "logger=none",
+        "env.num_envs=2",
+        "env.num_threads=1",
+        "torch_threads=1",
+        "algo.frames_per_batch=64",
+        "algo.minibatch_size=32",
+        "algo.total_frames=64",
+        "algo.mirror_coef=0.5",
+        "resume=false",
+    ]
     with initialize_config_dir(config_dir=conf, version_base="1.3"):
         cfg = OmegaConf.to_object(compose("config", overrides=overrides))
     trainer = Trainer(cfg, tmp_path / "run")
@@ -204,8 +222,9 @@ def test_decoder_mirror_loss_compares_decoded_joint_targets(tmp_path, maps):
     torch.manual_seed(0)
     net = torch.nn.Linear(len(obs_map), 4)
     loss = MirrorLoss(maps, KEYS, net, decoder)
-    batch = TensorDict({"observation": torch.randn(16, len(obs_map)),
-                        "decoder_proprio": torch.randn(16, 205)}, batch_size=[16])
+    batch = TensorDict(
+        {"observation": torch.randn(16, len(obs_map)), "decoder_proprio": torch.randn(16, 205)}, batch_size=[16]
+    )
     value = loss(batch)
     value.backward()
     assert value > 0 and net.weight.grad.abs().sum() > 0  # gradients reach the policy

@@ -22,10 +22,19 @@ from footsteps.sim.observations import SimArrays, body_linear_velocity, walker_o
 TOL = 1e-6
 NUM_ENVS = 4
 EXPECTED_SIZES = {
-    "joints_pos": 56, "joints_vel": 56, "actuator_activation": 56, "body_height": 1,
-    "end_effectors_pos": 12, "appendages_pos": 15, "world_zaxis": 3, "orientation": 9,
-    "sensors_gyro": 3, "sensors_velocimeter": 3, "sensors_accelerometer": 3,
-    "sensors_torque": 6, "sensors_touch": 10,
+    "joints_pos": 56,
+    "joints_vel": 56,
+    "actuator_activation": 56,
+    "body_height": 1,
+    "end_effectors_pos": 12,
+    "appendages_pos": 15,
+    "world_zaxis": 3,
+    "orientation": 9,
+    "sensors_gyro": 3,
+    "sensors_velocimeter": 3,
+    "sensors_accelerometer": 3,
+    "sensors_torque": 6,
+    "sensors_touch": 10,
 }
 
 
@@ -56,15 +65,14 @@ def dm_control_observations(hm) -> dict[str, np.ndarray]:
 
 
 def test_dm_control_corrupts_touch_and_torque_only(hm):
-    corrupted = {n for n in WALKER_OBSERVABLES
-                 if getattr(hm.walker.observables, n).corruptor is not None}
+    corrupted = {n for n in WALKER_OBSERVABLES if getattr(hm.walker.observables, n).corruptor is not None}
     assert corrupted == {"sensors_touch", "sensors_torque"}
     touch = hm.walker.observables.sensors_touch.corruptor
     torque = hm.walker.observables.sensors_torque.corruptor
-    np.testing.assert_array_equal(touch(np.array([0.0, 1e-3, 2e-3, 50.0]), random_state=None),
-                                  [0.0, 0.0, 1.0, 1.0])
-    np.testing.assert_allclose(torque(np.array([-90.0, 0.0, 30.0]), random_state=None),
-                               np.tanh(np.array([-3.0, 0.0, 1.0])))
+    np.testing.assert_array_equal(touch(np.array([0.0, 1e-3, 2e-3, 50.0]), random_state=None), [0.0, 0.0, 1.0, 1.0])
+    np.testing.assert_allclose(
+        torque(np.array([-90.0, 0.0, 30.0]), random_state=None), np.tanh(np.array([-3.0, 0.0, 1.0]))
+    )
 
 
 def ours_on(hm, data) -> dict[str, np.ndarray]:
@@ -78,8 +86,9 @@ def assert_parity(hm, ours: dict, ref: dict, tol: float = TOL, where: str = ""):
     for name in WALKER_OBSERVABLES:
         assert ours[name].shape == (EXPECTED_SIZES[name],), (name, ours[name].shape)
         assert ref[name].shape == ours[name].shape, (name, ref[name].shape)
-        np.testing.assert_allclose(ours[name], ref[name], rtol=0, atol=tol,
-                                   err_msg=f"{name} differs from dm_control {where}")
+        np.testing.assert_allclose(
+            ours[name], ref[name], rtol=0, atol=tol, err_msg=f"{name} differs from dm_control {where}"
+        )
 
 
 def load_state(hm, qpos, qvel, act, ctrl, mocap_pos=None, mocap_quat=None):
@@ -117,8 +126,7 @@ def hold_action(env) -> torch.Tensor:
     hm = env.hm
     low, high = hm.joint_range.T
     q = env.physics.arrays.qpos[:, hm.joint_qpos_adr]
-    return torch.as_tensor(np.clip((2 * q - (high + low)) / (high - low), -1, 1),
-                           dtype=torch.float32)
+    return torch.as_tensor(np.clip((2 * q - (high + low)) / (high - low), -1, 1), dtype=torch.float32)
 
 
 def noise(rng, scale) -> torch.Tensor:
@@ -210,8 +218,9 @@ def test_env_step_matches_dm_control_control_step(env, hm):
             ours = {n: v[i] for n, v in walker_observations(hm, env.physics.arrays).items()}
             assert_parity(hm, ours, ref, where=f"(env {i} after control step {k})")
             for name in WALKER_OBSERVABLES:  # the float32 outputs
-                np.testing.assert_allclose(out[name][i].numpy(), ref[name], rtol=1e-6,
-                                           atol=1e-6, err_msg=f"{name}, env {i}, step {k}")
+                np.testing.assert_allclose(
+                    out[name][i].numpy(), ref[name], rtol=1e-6, atol=1e-6, err_msg=f"{name}, env {i}, step {k}"
+                )
         td = out
         if td["done"].any():
             td = env.reset(td.set("_reset", td["done"].clone()))
@@ -252,7 +261,6 @@ def test_acceleration_sensors_describe_the_new_state(env, hm):
     assert stale_seen
 
 
-
 def test_reusing_the_acceleration_stage_is_bit_identical_to_mj_step2(hm):
     """PhysicsBatch skips mj_step2's second constraint solve (only act_dot depends on ctrl);
     over falls, contacts and random targets the states stay exactly those of plain mj_step2."""
@@ -285,12 +293,13 @@ def test_acceleration_reuse_is_off_where_ctrl_drives_the_force():
     <actuator>{}</actuator></mujoco>"""
     motor = mujoco.MjModel.from_xml_string(xml.format('<motor joint="j"/>'))
     early = mujoco.MjModel.from_xml_string(
-        xml.format('<general joint="j" dyntype="filter" dynprm="0.03" actearly="true"/>'))
-    filtered = mujoco.MjModel.from_xml_string(
-        xml.format('<position joint="j" kp="1" timeconst="0.03"/>'))
+        xml.format('<general joint="j" dyntype="filter" dynprm="0.03" actearly="true"/>')
+    )
+    filtered = mujoco.MjModel.from_xml_string(xml.format('<position joint="j" kp="1" timeconst="0.03"/>'))
     assert not ctrl_only_sets_act_dot(motor)
     assert not ctrl_only_sets_act_dot(early)
     assert ctrl_only_sets_act_dot(filtered)
+
 
 # -- end to end: the env's outputs are the observables of its own MjData ----------------------
 
@@ -311,8 +320,7 @@ def test_reset_and_step_outputs_are_walker_observations_of_own_mjdata(env):
         td["action"] = hold_action(env)
         out = env.step(td)["next"]
         for name, value in fresh_observations(env).items():
-            np.testing.assert_allclose(out[name].numpy(), value, rtol=1e-6, atol=1e-6,
-                                       err_msg=name)
+            np.testing.assert_allclose(out[name].numpy(), value, rtol=1e-6, atol=1e-6, err_msg=name)
         td = out
 
 

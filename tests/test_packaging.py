@@ -38,17 +38,33 @@ def installed(tmp_path_factory):
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "--no-input"]
     # A PYTHONPATH holding the checkout makes pip see footsteps installed and skip the wheel.
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    subprocess.run([*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(dist), str(source)],
-                   check=True, capture_output=True, text=True, cwd=tmp, env=env)
+    subprocess.run(
+        [*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(dist), str(source)],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=tmp,
+        env=env,
+    )
     (wheel,) = dist.glob("footsteps-*.whl")
 
     venv = tmp / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(venv)], check=True)
-    purelib = subprocess.run([str(venv / "bin" / "python"), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                             check=True, capture_output=True, text=True).stdout.strip()
+    purelib = subprocess.run(
+        [str(venv / "bin" / "python"), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
     Path(purelib, "shared-site-packages.pth").write_text("\n".join(site.getsitepackages()) + "\n")
-    subprocess.run([*pip, "--python", str(venv / "bin" / "python"), "install", "--no-deps", "--no-index", "-q", str(wheel)],
-                   check=True, capture_output=True, text=True, cwd=tmp, env=env)
+    subprocess.run(
+        [*pip, "--python", str(venv / "bin" / "python"), "install", "--no-deps", "--no-index", "-q", str(wheel)],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=tmp,
+        env=env,
+    )
 
     env["PATH"] = f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}"
     env["WANDB_MODE"] = "offline"
@@ -59,8 +75,15 @@ def installed(tmp_path_factory):
 
 def run(installed, *command: str, **kwargs) -> subprocess.CompletedProcess:
     _, _, env, elsewhere = installed
-    return subprocess.run(command, capture_output=True, text=True, env={**env, **kwargs.pop("env", {})},
-                          cwd=elsewhere, timeout=300, **kwargs)
+    return subprocess.run(
+        command,
+        capture_output=True,
+        text=True,
+        env={**env, **kwargs.pop("env", {})},
+        cwd=elsewhere,
+        timeout=300,
+        **kwargs,
+    )
 
 
 def test_wheel_ships_every_config_and_the_console_scripts(installed):
@@ -78,8 +101,12 @@ def test_wheel_ships_every_config_and_the_console_scripts(installed):
 
 def test_installed_package_reads_its_own_configs(installed):
     _, bin_dir, _, _ = installed
-    out = run(installed, str(bin_dir / "python"), "-c",
-              "import footsteps, footsteps.conf_dir as c; print(footsteps.__file__); print(c.conf_dir())")
+    out = run(
+        installed,
+        str(bin_dir / "python"),
+        "-c",
+        "import footsteps, footsteps.conf_dir as c; print(footsteps.__file__); print(c.conf_dir())",
+    )
     assert out.returncode == 0, out.stderr
     module, conf = out.stdout.split()
     venv = bin_dir.parent
@@ -97,11 +124,14 @@ def test_train_composes_from_the_wheel_with_a_user_config_dir(installed, tmp_pat
     assert "total_frames: 2048" in out.stdout  # from the shipped conf/experiment/smoke.yaml
 
 
-@pytest.mark.parametrize("script, args, expect", [
-    ("footsteps-evaluate", ["--cfg", "job", "run=/some/run"], "run: /some/run"),
-    ("footsteps-compare", ["--cfg", "job"], "runs: []"),
-    ("footsteps-decoders", ["--help"], "usage: footsteps-decoders"),
-])
+@pytest.mark.parametrize(
+    "script, args, expect",
+    [
+        ("footsteps-evaluate", ["--cfg", "job", "run=/some/run"], "run: /some/run"),
+        ("footsteps-compare", ["--cfg", "job"], "runs: []"),
+        ("footsteps-decoders", ["--help"], "usage: footsteps-decoders"),
+    ],
+)
 def test_other_console_scripts_run_from_the_wheel(installed, script, args, expect):
     out = run(installed, script, *args)
     assert out.returncode == 0, out.stderr
@@ -114,8 +144,10 @@ def test_bash_tab_completion_through_the_console_script(installed):
     assert script.returncode == 0, script.stderr
     assert "complete -o nospace -o default -F hydra_bash_completion footsteps-train" in script.stdout
     line = "footsteps-train arch=lo"
-    complete = (f'{script.stdout}\nCOMP_LINE="{line}"; COMP_POINT={len(line)}; '
-                'COMP_WORDS=($COMP_LINE); COMP_CWORD=1; hydra_bash_completion; printf "%s\\n" "${COMPREPLY[@]}"')
+    complete = (
+        f'{script.stdout}\nCOMP_LINE="{line}"; COMP_POINT={len(line)}; '
+        'COMP_WORDS=($COMP_LINE); COMP_CWORD=1; hydra_bash_completion; printf "%s\\n" "${COMPREPLY[@]}"'
+    )
     out = run(installed, "bash", "-c", complete)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["arch=locomotion"]

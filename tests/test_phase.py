@@ -50,8 +50,7 @@ def test_indicators_are_smooth_bounded_and_wrap_without_a_jump():
 def test_left_is_right_shifted_by_half_a_period():
     clock = PhaseClock(CFG, 0.02)  # even period, so half a period is a whole number of steps
     grf = clock.grf_indicator(np.arange(clock.period))
-    np.testing.assert_allclose(grf[:, LEFT], np.roll(grf[:, RIGHT], clock.period // 2),
-                               atol=1e-12)
+    np.testing.assert_allclose(grf[:, LEFT], np.roll(grf[:, RIGHT], clock.period // 2), atol=1e-12)
 
 
 def test_standing_envs_get_full_force_and_no_speed():
@@ -94,10 +93,15 @@ def test_swing_and_double_support_masks_follow_the_gait_sequence():
     assert swing[:, RIGHT].sum() == pytest.approx(CLOCK.period * 0.75 / 2.2, abs=1)
 
 
-@pytest.mark.parametrize("kwargs, field", [({"swing_duration": 0.0}, "swing_duration"),
-                                           ({"stance_duration": -1.0}, "stance_duration"),
-                                           ({"shrink": 0.5}, "shrink"),
-                                           ({"shrink": 0.0}, "shrink")])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"swing_duration": 0.0}, "swing_duration"),
+        ({"stance_duration": -1.0}, "stance_duration"),
+        ({"shrink": 0.5}, "shrink"),
+        ({"shrink": 0.0}, "shrink"),
+    ],
+)
 def test_invalid_phase_config_is_rejected(kwargs, field):
     with pytest.raises(ValueError, match=field):
         PhaseConfig(**kwargs)

@@ -28,8 +28,7 @@ def side(p):
     return np.where(p.foot == LEFT, 1.0, -1.0)
 
 
-@pytest.mark.parametrize("mode", ["standing", "forward", "backward", "lateral_left",
-                                  "lateral_right", "curved"])
+@pytest.mark.parametrize("mode", ["standing", "forward", "backward", "lateral_left", "lateral_right", "curved"])
 def test_every_mode_has_num_steps_alternating_flat_footsteps(mode):
     p = plan(mode)
     assert p.mode == mode
@@ -48,8 +47,7 @@ def test_standing_keeps_both_feet_at_their_standing_spots():
     np.testing.assert_allclose(p.footsteps[:, 3], 0.0)
 
 
-@pytest.mark.parametrize("mode, advance", [("forward", CFG.step_length),
-                                           ("backward", -CFG.backward_step_length)])
+@pytest.mark.parametrize("mode, advance", [("forward", CFG.step_length), ("backward", -CFG.backward_step_length)])
 def test_straight_plans_advance_one_step_length_per_footstep_facing_forward(mode, advance):
     p = plan(mode)
     np.testing.assert_allclose(np.diff(p.footsteps[:, 0]), advance)
@@ -75,8 +73,7 @@ def test_lateral_plans_step_sideways_leading_foot_first(mode, direction):
 def test_lateral_plan_starting_on_the_leading_foot_takes_an_in_place_step_first():
     p = plan("lateral_left", first_foot=LEFT)
     np.testing.assert_allclose(p.footsteps[1, :2], [0, -CFG.step_width / 2])
-    np.testing.assert_allclose(p.footsteps[2, :2], [0, CFG.step_width / 2
-                                                    + CFG.lateral_step_length])
+    np.testing.assert_allclose(p.footsteps[2, :2], [0, CFG.step_width / 2 + CFG.lateral_step_length])
 
 
 def test_first_foot_is_honoured_and_sampled_lateral_picks_both_sides():
@@ -175,15 +172,18 @@ def test_mode_probs_are_normalized_and_may_omit_modes():
     assert {plan(None, seed=s, cfg=cfg).mode for s in range(30)} == {"forward", "curved"}
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"mode_probs": {"forward": -0.1, "curved": 1.0}}, "mode_probs"),
-    ({"mode_probs": {"stairs": 1.0}}, "mode_probs"),
-    ({"mode_probs": {"forward": 0.0}}, "mode_probs"),
-    ({"step_length": 0.0}, "step_length"),
-    ({"stair_width": -1.0}, "stair_width"),
-    ({"num_steps": 1}, "num_steps"),
-    ({"platform_length": 0.1}, "platform_length"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"mode_probs": {"forward": -0.1, "curved": 1.0}}, "mode_probs"),
+        ({"mode_probs": {"stairs": 1.0}}, "mode_probs"),
+        ({"mode_probs": {"forward": 0.0}}, "mode_probs"),
+        ({"step_length": 0.0}, "step_length"),
+        ({"stair_width": -1.0}, "stair_width"),
+        ({"num_steps": 1}, "num_steps"),
+        ({"platform_length": 0.1}, "platform_length"),
+    ],
+)
 def test_invalid_config_is_rejected_naming_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         PlannerConfig(**kwargs)
@@ -200,8 +200,9 @@ def test_unknown_mode_is_rejected():
 
 
 def test_wrap_angle_maps_to_half_open_interval():
-    np.testing.assert_allclose(wrap_angle(np.array([np.pi, -np.pi, 3 * np.pi / 2, 0.5])),
-                               [-np.pi, -np.pi, -np.pi / 2, 0.5])
+    np.testing.assert_allclose(
+        wrap_angle(np.array([np.pi, -np.pi, 3 * np.pi / 2, 0.5])), [-np.pi, -np.pi, -np.pi / 2, 0.5]
+    )
     angles = np.linspace(-10, 10, 101)
     wrapped = wrap_angle(angles)
     assert np.all((wrapped >= -np.pi) & (wrapped < np.pi))
@@ -212,8 +213,7 @@ def test_place_in_world_rotates_translates_and_wraps_yaw():
     local = np.array([[1.0, 0.0, 0.2, 0.0], [0.0, 1.0, 0.0, 3.0]])
     world = place_in_world(local, [2.0, -1.0], np.pi / 2)
     np.testing.assert_allclose(world[0], [2.0, 0.0, 0.2, np.pi / 2], atol=1e-12)
-    np.testing.assert_allclose(world[1], [1.0, -1.0, 0.0, 3.0 + np.pi / 2 - 2 * np.pi],
-                               atol=1e-12)
+    np.testing.assert_allclose(world[1], [1.0, -1.0, 0.0, 3.0 + np.pi / 2 - 2 * np.pi], atol=1e-12)
 
 
 def test_world_placement_round_trips_through_the_root_frame():

@@ -22,8 +22,16 @@ def make_config(*extra):
     from footsteps.config import register_configs
 
     register_configs()
-    overrides = ["experiment=smoke", "logger=none", "env.num_envs=2", "env.num_threads=1",
-                 "torch_threads=1", "algo.normalize_rewards=false", "resume=false", *extra]
+    overrides = [
+        "experiment=smoke",
+        "logger=none",
+        "env.num_envs=2",
+        "env.num_threads=1",
+        "torch_threads=1",
+        "algo.normalize_rewards=false",
+        "resume=false",
+        *extra,
+    ]
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         return OmegaConf.to_object(compose("config", overrides=overrides))
 
@@ -57,11 +65,19 @@ def fixed_batch(learner, env, steps=4, seed=1):
     truncated = torch.zeros(n, steps, 1, dtype=torch.bool)
     terminated[0, 1] = True
     truncated[1, 1] = True
-    data.set("next", TensorDict({
-        "observation": torch.randn(n, steps, size, generator=g),
-        "reward": torch.randn(n, steps, 1, generator=g),
-        "terminated": terminated, "truncated": truncated, "done": terminated | truncated,
-    }, batch_size=[n, steps]))
+    data.set(
+        "next",
+        TensorDict(
+            {
+                "observation": torch.randn(n, steps, size, generator=g),
+                "reward": torch.randn(n, steps, 1, generator=g),
+                "terminated": terminated,
+                "truncated": truncated,
+                "done": terminated | truncated,
+            },
+            batch_size=[n, steps],
+        ),
+    )
     return data
 
 
@@ -116,8 +132,14 @@ def test_closed_form_kl_equals_a_monte_carlo_estimate():
 
 
 def test_train_kl_is_the_exact_kl_of_the_update(env):
-    learner = make_learner(env, "algo.target_kl=null", "algo.epochs=3", "algo.lr=1e-3",
-                           "algo.frames_per_batch=64", "algo.minibatch_size=16")
+    learner = make_learner(
+        env,
+        "algo.target_kl=null",
+        "algo.epochs=3",
+        "algo.lr=1e-3",
+        "algo.frames_per_batch=64",
+        "algo.minibatch_size=16",
+    )
     data = fixed_batch(learner, env, steps=32)
     old = data.select("observation", "loc", "scale").clone()
     metrics = learner.update(data, stop=False)
@@ -132,8 +154,14 @@ def test_train_kl_is_the_exact_kl_of_the_update(env):
 
 @pytest.mark.parametrize("target_kl, expect_stop", [(1e-12, True), (1e6, False)])
 def test_the_kl_early_stop_fires_once_the_kl_passes_the_threshold_and_not_before(env, target_kl, expect_stop):
-    learner = make_learner(env, f"algo.target_kl={target_kl}", "algo.epochs=3", "algo.lr=1e-3",
-                           "algo.frames_per_batch=64", "algo.minibatch_size=16")
+    learner = make_learner(
+        env,
+        f"algo.target_kl={target_kl}",
+        "algo.epochs=3",
+        "algo.lr=1e-3",
+        "algo.frames_per_batch=64",
+        "algo.minibatch_size=16",
+    )
     data = fixed_batch(learner, env, steps=32)
     metrics = learner.update(data, stop=False)
     all_steps = 3 * 64 // 16

@@ -60,7 +60,10 @@ def start(run_dir: Path, log: Path) -> subprocess.Popen:
     with open(log, "w") as out:  # the child keeps its own copy of the descriptor
         return subprocess.Popen(
             [sys.executable, "-m", "footsteps.train", *args],
-            cwd=run_dir.parent, env=env, stdout=out, stderr=subprocess.STDOUT,
+            cwd=run_dir.parent,
+            env=env,
+            stdout=out,
+            stderr=subprocess.STDOUT,
         )
 
 
@@ -98,8 +101,14 @@ def interrupted(tmp_path_factory):
             proc.kill()
             proc.wait()
     state = load_checkpoint(path)
-    return {"root": root, "dir": run_dir, "returncode": returncode, "output": log.read_text(),
-            "state": state, "steps": read_steps(run_dir)}
+    return {
+        "root": root,
+        "dir": run_dir,
+        "returncode": returncode,
+        "output": log.read_text(),
+        "state": state,
+        "steps": read_steps(run_dir),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -115,8 +124,11 @@ def resumed(interrupted):
             proc.wait()
     output = log.read_text()
     assert returncode == 0, output[-3000:]
-    return {"output": output, "state": load_checkpoint(checkpoint_path(interrupted["dir"])),
-            "steps": read_steps(interrupted["dir"])}
+    return {
+        "output": output,
+        "state": load_checkpoint(checkpoint_path(interrupted["dir"])),
+        "steps": read_steps(interrupted["dir"]),
+    }
 
 
 def test_sigterm_saves_and_exits(interrupted):
@@ -168,7 +180,7 @@ def test_resume_continues_from_the_checkpoint(interrupted, resumed):
     assert resumed["state"]["updates"] == UPDATES
     # Steps before the stop, then from F + frames_per_batch on: no gap, no duplicate.
     assert resumed["steps"][: len(interrupted["steps"])] == interrupted["steps"]
-    after = resumed["steps"][len(interrupted["steps"]):]
+    after = resumed["steps"][len(interrupted["steps"]) :]
     assert after[0] == frames + FRAMES_PER_BATCH
     assert resumed["steps"] == list(range(FRAMES_PER_BATCH, TOTAL + 1, FRAMES_PER_BATCH))
     # The resumed run trained further from the saved weights.
@@ -186,15 +198,21 @@ def test_complete_run_is_not_retrained(interrupted, resumed):
 
 def test_resume_with_another_arch_is_refused(interrupted, tmp_path):
     from footsteps.decoders.testing import write_mocapact_checkpoint
-    from footsteps.training.loop import Trainer
-
     from footsteps.run_folder import claim_run_folder
+    from footsteps.training.loop import Trainer
 
     run_dir = claim_run_folder(tmp_path / "run")  # a run folder of ours, with that run's checkpoint
     shutil.copytree(interrupted["dir"] / "checkpoints", run_dir / "checkpoints")
     ckpt, _ = write_mocapact_checkpoint(tmp_path / "decoder.ckpt", embed_size=4)
-    cfg = make_config([*overrides(run_dir), "env.num_envs=2", "algo.frames_per_batch=128",
-                       "arch=locomotion", f"decoder.checkpoint={ckpt}"])
+    cfg = make_config(
+        [
+            *overrides(run_dir),
+            "env.num_envs=2",
+            "algo.frames_per_batch=128",
+            "arch=locomotion",
+            f"decoder.checkpoint={ckpt}",
+        ]
+    )
     with pytest.raises(RuntimeError, match="arch.name: 'simple' -> 'locomotion'"):
         Trainer(cfg, run_dir)
 
@@ -215,9 +233,8 @@ def test_corrupt_checkpoint_is_a_clear_error(interrupted, tmp_path, damage):
 
 
 def test_corrupt_checkpoint_stops_the_resume(interrupted, tmp_path):
-    from footsteps.train import run_training
-
     from footsteps.run_folder import claim_run_folder
+    from footsteps.train import run_training
 
     run_dir = claim_run_folder(tmp_path / "run")  # a run folder of ours whose checkpoint is damaged
     path = checkpoint_path(run_dir)
@@ -240,8 +257,9 @@ def test_foreign_or_missing_checkpoint(tmp_path):
         load_checkpoint(path)
 
 
-@pytest.mark.parametrize("failure", [OSError("No space left on device"), KeyboardInterrupt()],
-                         ids=["disk_full", "interrupted"])
+@pytest.mark.parametrize(
+    "failure", [OSError("No space left on device"), KeyboardInterrupt()], ids=["disk_full", "interrupted"]
+)
 def test_failed_save_keeps_the_old_checkpoint(tmp_path, monkeypatch, failure):
     path = tmp_path / "checkpoints" / "checkpoint.pt"
     save_checkpoint(path, {"frames": 256, "policy": {"w": torch.ones(3)}})

@@ -1,11 +1,13 @@
 """Reward terms of thesis Table 5.2 against values worked out by hand."""
 
+import functools
 import math
 
 import pytest
 import torch
 from tensordict import TensorDict
 
+from footsteps.envs.transforms import WeightedRewardSum
 from footsteps.rewards import (
     REWARD_TERMS,
     THESIS_WEIGHTS,
@@ -19,7 +21,6 @@ from footsteps.rewards import (
     torque,
     upper,
 )
-from footsteps.envs.transforms import WeightedRewardSum
 
 WEIGHT = 700.0  # body weight m*g in N; half of it, 350 N, is a fully loaded foot
 NUM_ACTIONS = 56
@@ -31,8 +32,7 @@ REQUIRED = {"height": {"goal": ROOT_HEIGHT}}
 
 def bound_terms():
     """Every term with the params the env would supply: name -> f(state)."""
-    return {name: (lambda s, f=f, kw=REQUIRED.get(name, {}): f(s, **kw))
-            for name, f in REWARD_TERMS.items()}
+    return {name: functools.partial(f, **REQUIRED.get(name, {})) for name, f in REWARD_TERMS.items()}
 
 
 def ideal_state(**overrides) -> TensorDict:
@@ -60,8 +60,7 @@ def ideal_state(**overrides) -> TensorDict:
         "prev_torque": [[0.0] * 6],
     }
     values.update(overrides)
-    return TensorDict({k: torch.tensor(v, dtype=torch.float32) for k, v in values.items()},
-                      batch_size=[1])
+    return TensorDict({k: torch.tensor(v, dtype=torch.float32) for k, v in values.items()}, batch_size=[1])
 
 
 def thesis_cfg() -> dict:
@@ -71,8 +70,9 @@ def thesis_cfg() -> dict:
 def weighted(terms: dict[str, torch.Tensor], weights: dict[str, float]) -> torch.Tensor:
     """The env's reward of these terms: the WeightedRewardSum transform on a step's output."""
     n = next(iter(terms.values())).shape[0]
-    td = TensorDict({"reward_terms": TensorDict({k: v.reshape(n, 1) for k, v in terms.items()},
-                                                batch_size=[n])}, batch_size=[n])
+    td = TensorDict(
+        {"reward_terms": TensorDict({k: v.reshape(n, 1) for k, v in terms.items()}, batch_size=[n])}, batch_size=[n]
+    )
     return WeightedRewardSum(weights)._call(td)["reward"].reshape(n)
 
 
@@ -83,11 +83,12 @@ def assert_value(reward: torch.Tensor, expected: float) -> None:
 
 def test_every_term_scores_one_in_the_ideal_state():
     state = ideal_state()
-    for name, term in bound_terms().items():
+    for term in bound_terms().values():
         assert_value(term(state), 1.0)
 
 
 # --- grf / spd ------------------------------------------------------------------------------
+
 
 def test_grf_full_load_in_stance_and_no_load_in_swing_score_one_per_foot():
     # left: F = 0.5 W, I = +1 -> n = +1, tan(pi/4) = 1
@@ -132,10 +133,10 @@ def test_spd_max_speed_parameter():
 
 # --- step -----------------------------------------------------------------------------------
 
+
 def test_step_foot_at_distance_from_target_and_root_off_the_midpoint():
     # left foot 0.1 from T1 (0.06, 0.08 horizontally); root 0.5 from the midpoint (0.15, 0)
-    state = ideal_state(foot_pos=[[[0.06, 0.18, 0.0], [0.3, -0.1, 0.05]]],
-                        root_pos=[[0.45, 0.4, 1.1]])
+    state = ideal_state(foot_pos=[[[0.06, 0.18, 0.0], [0.3, -0.1, 0.05]]], root_pos=[[0.45, 0.4, 1.1]])
     expected = 0.8 * math.exp(-0.1 / 0.25) + 0.2 * math.exp(-0.5 / 2.0)
     assert_value(step(state), expected)
 
@@ -156,20 +157,19 @@ def test_step_distance_is_three_dimensional():
 
 def test_step_no_hit_outside_the_target_radius():
     # nearer foot 0.25 m from T1 (> 0.2): only progress counts; root 1 m from the midpoint
-    state = ideal_state(foot_pos=[[[0.0, 0.35, 0.0], [0.3, -0.1, 0.05]]],
-                        root_pos=[[1.15, 0.0, 1.1]])
+    state = ideal_state(foot_pos=[[[0.0, 0.35, 0.0], [0.3, -0.1, 0.05]]], root_pos=[[1.15, 0.0, 1.1]])
     assert_value(step(state), 0.2 * math.exp(-1.0 / 2.0))
 
 
 def test_step_parameters():
     # radius 0.5 admits the foot at 0.25; hit_weight 0.5, hit_scale 0.5, progress_scale 1
-    state = ideal_state(foot_pos=[[[0.0, 0.35, 0.0], [0.3, -0.1, 0.05]]],
-                        root_pos=[[1.15, 0.0, 1.1]])
+    state = ideal_state(foot_pos=[[[0.0, 0.35, 0.0], [0.3, -0.1, 0.05]]], root_pos=[[1.15, 0.0, 1.1]])
     reward = step(state, hit_weight=0.5, hit_scale=0.5, target_radius=0.5, progress_scale=1.0)
     assert_value(reward, 0.5 * math.exp(-0.25 / 0.5) + 0.5 * math.exp(-1.0 / 1.0))
 
 
 # --- orient ---------------------------------------------------------------------------------
+
 
 def test_orient_yaw_error_of_90_degrees():
     # q_ref = (cos 45deg, 0, 0, sin 45deg), root identity: <q_ref, q> = cos(pi/4)
@@ -203,10 +203,11 @@ def test_orient_q_and_minus_q_score_the_same():
 
 # --- height, upper --------------------------------------------------------------------------
 
+
 def test_height_outside_the_deadzone():
     # 1.15 above ground: error 0.05, minus the 0.02 deadzone -> 0.03
     state = ideal_state(root_pos=[[0.15, 0.0, 1.15]])
-    assert_value(height(state, goal=ROOT_HEIGHT), math.exp(-40 * 0.03 ** 2))
+    assert_value(height(state, goal=ROOT_HEIGHT), math.exp(-40 * 0.03**2))
 
 
 def test_height_inside_the_deadzone_is_free():
@@ -224,7 +225,7 @@ def test_height_parameters():
     # goal 1.143, root 1.1: error 0.043 - 0.01 deadzone = 0.033, scale 20
     state = ideal_state()
     reward = height(state, goal=1.143, scale=20.0, deadzone=0.01)
-    assert_value(reward, math.exp(-20 * 0.033 ** 2))
+    assert_value(reward, math.exp(-20 * 0.033**2))
 
 
 def test_upper_horizontal_lean_of_the_head():
@@ -235,32 +236,41 @@ def test_upper_horizontal_lean_of_the_head():
 
 # --- action, torque -------------------------------------------------------------------------
 
+
 def test_action_mean_absolute_change():
     # half the 56 targets change by +-0.1: mean |a - a_prev| = 28 * 0.1 / 56 = 0.05
     half = NUM_ACTIONS // 2
-    state = ideal_state(action=[[0.1] * (half // 2) + [-0.1] * (half // 2) + [0.0] * half],
-                        prev_action=[[0.0] * NUM_ACTIONS])
+    state = ideal_state(
+        action=[[0.1] * (half // 2) + [-0.1] * (half // 2) + [0.0] * half], prev_action=[[0.0] * NUM_ACTIONS]
+    )
     assert_value(action(state), math.exp(-5 * 0.05))
 
 
 def test_torque_mean_absolute_change():
     # |diff| = (4 + 4) / 6 on average; scale 0.25
-    state = ideal_state(torque=[[3.0, -2.0, 0.0, 1.0, 1.0, 1.0]],
-                        prev_torque=[[-1.0, 2.0, 0.0, 1.0, 1.0, 1.0]])
+    state = ideal_state(torque=[[3.0, -2.0, 0.0, 1.0, 1.0, 1.0]], prev_torque=[[-1.0, 2.0, 0.0, 1.0, 1.0, 1.0]])
     assert_value(torque(state), math.exp(-0.25 * 8 / 6))
     assert_value(torque(state, scale=1.5), math.exp(-1.5 * 8 / 6))
 
 
 # --- batching and degenerate inputs ---------------------------------------------------------
 
+
 def test_terms_are_batched_row_by_row():
     rows = [
         ideal_state(),
-        ideal_state(foot_force=[[WEIGHT / 8, 10 * WEIGHT]], foot_speed=[[0.05, 1.0]],
-                    target_1=[[0.0, 0.1, 0.0, math.pi / 2]], root_pos=[[0.45, 0.4, 1.15]]),
-        ideal_state(foot_pos=[[[0.06, 0.18, 0.0], [0.3, -0.1, 0.05]]],
-                    head_pos=[[0.45, -0.4, 1.3]], torque=[[3.0, -2.0, 0.0, 1.0, 1.0, 1.0]],
-                    action=[[0.2] * NUM_ACTIONS]),
+        ideal_state(
+            foot_force=[[WEIGHT / 8, 10 * WEIGHT]],
+            foot_speed=[[0.05, 1.0]],
+            target_1=[[0.0, 0.1, 0.0, math.pi / 2]],
+            root_pos=[[0.45, 0.4, 1.15]],
+        ),
+        ideal_state(
+            foot_pos=[[[0.06, 0.18, 0.0], [0.3, -0.1, 0.05]]],
+            head_pos=[[0.45, -0.4, 1.3]],
+            torque=[[3.0, -2.0, 0.0, 1.0, 1.0, 1.0]],
+            action=[[0.2] * NUM_ACTIONS],
+        ),
     ]
     batch = torch.cat(rows)
     assert batch.batch_size == torch.Size([3])
@@ -274,15 +284,21 @@ def test_terms_are_batched_row_by_row():
 
 
 def test_terms_are_finite_for_zero_distances_forces_and_speeds():
-    zeros = ideal_state(foot_force=[[0.0, 0.0]], foot_speed=[[0.0, 0.0]],
-                        foot_pos=[[[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]],
-                        root_pos=[[0.0, 0.0, 0.0]], head_pos=[[0.0, 0.0, 0.0]],
-                        target_1=[[0.0, 0.0, 0.0, 0.0]], target_2=[[0.0, 0.0, 0.0, 0.0]])
+    zeros = ideal_state(
+        foot_force=[[0.0, 0.0]],
+        foot_speed=[[0.0, 0.0]],
+        foot_pos=[[[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]],
+        root_pos=[[0.0, 0.0, 0.0]],
+        head_pos=[[0.0, 0.0, 0.0]],
+        target_1=[[0.0, 0.0, 0.0, 0.0]],
+        target_2=[[0.0, 0.0, 0.0, 0.0]],
+    )
     for name, term in bound_terms().items():
         assert torch.isfinite(term(zeros)).all(), name
 
 
 # --- configured evaluation ------------------------------------------------------------------
+
 
 def test_thesis_weights_cover_every_term_and_sum_to_one():
     assert set(THESIS_WEIGHTS) == set(REWARD_TERMS)
@@ -316,7 +332,7 @@ def test_zero_weight_terms_are_not_computed():
 def test_params_from_the_config_reach_the_term():
     # height with goal 1.143 at root height 1.1: error 0.043 - 0.02 = 0.023
     terms = RewardTermSet({"height": {"weight": 1.0, "params": {"goal": 1.143}}})(ideal_state())
-    assert_value(terms["height"], math.exp(-40 * 0.023 ** 2))
+    assert_value(terms["height"], math.exp(-40 * 0.023**2))
 
 
 def test_unknown_term_is_rejected_with_the_valid_names():

@@ -28,8 +28,14 @@ from footsteps.training.checkpoint import CheckpointError
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 register_configs()
-SMALL = ["algo.hidden_sizes=[32,32]", "algo.critic_hidden_sizes=[32,32]", "algo.batch_size=32",
-         "algo.buffer_size=4096", "algo.warmup_frames=0", "algo.utd_ratio=1.0"]
+SMALL = [
+    "algo.hidden_sizes=[32,32]",
+    "algo.critic_hidden_sizes=[32,32]",
+    "algo.batch_size=32",
+    "algo.buffer_size=4096",
+    "algo.warmup_frames=0",
+    "algo.utd_ratio=1.0",
+]
 
 
 @pytest.fixture(autouse=True)
@@ -43,8 +49,11 @@ def one_thread():
 
 def sac_config(*overrides):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return OmegaConf.to_object(compose("config", overrides=[
-            "algo=sac", "experiment=paper", "logger=none", "arch=simple", *SMALL, *overrides]))
+        return OmegaConf.to_object(
+            compose(
+                "config", overrides=["algo=sac", "experiment=paper", "logger=none", "arch=simple", *SMALL, *overrides]
+            )
+        )
 
 
 class Track1D(EnvBase):
@@ -66,14 +75,17 @@ class Track1D(EnvBase):
     def _reset(self, tensordict=None, **kwargs):
         mask = None if tensordict is None or "_reset" not in tensordict.keys() else tensordict["_reset"]
         false = torch.zeros(*self.batch_size, 1, dtype=torch.bool)
-        return TensorDict({"observation": self._draw(mask), "done": false, "terminated": false.clone()},
-                          batch_size=self.batch_size)
+        return TensorDict(
+            {"observation": self._draw(mask), "done": false, "terminated": false.clone()}, batch_size=self.batch_size
+        )
 
     def _step(self, tensordict):
-        reward = -(tensordict["action"] - self.x) ** 2
+        reward = -((tensordict["action"] - self.x) ** 2)
         false = torch.zeros(*self.batch_size, 1, dtype=torch.bool)
-        return TensorDict({"observation": self._draw(), "reward": reward, "done": false,
-                           "terminated": false.clone()}, batch_size=self.batch_size)
+        return TensorDict(
+            {"observation": self._draw(), "reward": reward, "done": false, "terminated": false.clone()},
+            batch_size=self.batch_size,
+        )
 
     def _set_seed(self, seed):
         self.generator.manual_seed(seed or 0)
@@ -92,17 +104,25 @@ def learner_for(*overrides, env=None):
 def random_batch(n=32, obs=1, act=1, terminated=None, done=None, seed=0):
     g = torch.Generator().manual_seed(seed)
     term = torch.zeros(n, 1, dtype=torch.bool) if terminated is None else terminated
-    return TensorDict({
-        "observation": torch.rand(n, obs, generator=g) * 2 - 1,
-        "action": torch.rand(n, act, generator=g) * 2 - 1,
-        "next": {"observation": torch.rand(n, obs, generator=g) * 2 - 1, "reward": -torch.rand(n, 1, generator=g),
-                 "terminated": term, "done": term.clone() if done is None else done},
-    }, batch_size=[n])
+    return TensorDict(
+        {
+            "observation": torch.rand(n, obs, generator=g) * 2 - 1,
+            "action": torch.rand(n, act, generator=g) * 2 - 1,
+            "next": {
+                "observation": torch.rand(n, obs, generator=g) * 2 - 1,
+                "reward": -torch.rand(n, 1, generator=g),
+                "terminated": term,
+                "done": term.clone() if done is None else done,
+            },
+        },
+        batch_size=[n],
+    )
 
 
 def collect(learner, env, batches, frames_per_batch=32):
-    collector = Collector(env, learner.policy, frames_per_batch=frames_per_batch,
-                          total_frames=batches * frames_per_batch)
+    collector = Collector(
+        env, learner.policy, frames_per_batch=frames_per_batch, total_frames=batches * frames_per_batch
+    )
     out = []
     try:
         for batch in collector:
@@ -120,14 +140,21 @@ def critic_params(learner):
 # -- the gradient step --------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("variant,critic", [("sac", "mlp"), ("sac", "layernorm"), ("sac", "simba"),
-                                            ("crossq", "batchrenorm")])
+@pytest.mark.parametrize(
+    "variant,critic", [("sac", "mlp"), ("sac", "layernorm"), ("sac", "simba"), ("crossq", "batchrenorm")]
+)
 def test_critic_loss_falls_on_a_fixed_batch(variant, critic):
     torch.manual_seed(0)
     # gamma 0.5 and a small fixed alpha: the sampled next actions move the target little
-    learner, _, _ = learner_for(f"algo.variant={variant}", f"algo.critic_type={critic}", "algo.critic_lr=1e-3",
-                                "algo.renorm_warmup_steps=10", "algo.gamma=0.5", "algo.fixed_alpha=true",
-                                "algo.init_alpha=0.01")
+    learner, _, _ = learner_for(
+        f"algo.variant={variant}",
+        f"algo.critic_type={critic}",
+        "algo.critic_lr=1e-3",
+        "algo.renorm_warmup_steps=10",
+        "algo.gamma=0.5",
+        "algo.fixed_alpha=true",
+        "algo.init_alpha=0.01",
+    )
     batch = random_batch()
     losses = [learner.gradient_step(batch.clone())["critic"].item() for _ in range(100)]
     assert all(math.isfinite(x) for x in losses)
@@ -200,7 +227,9 @@ def test_sac_bootstraps_truncated_transitions_and_not_terminated_ones():
 def test_crossq_bootstraps_truncated_transitions_and_not_terminated_ones():
     learner, _, _ = learner_for("algo.variant=crossq", "algo.critic_type=batchrenorm", "algo.gamma=0.9")
     n = 8
-    batch = random_batch(n, terminated=torch.tensor([[False], [True]] * (n // 2)), done=torch.ones(n, 1, dtype=torch.bool))
+    batch = random_batch(
+        n, terminated=torch.tensor([[False], [True]] * (n // 2)), done=torch.ones(n, 1, dtype=torch.bool)
+    )
     next_value = torch.full((n, 1), 2.0)
     out = learner.loss.value_estimator.value_estimate(batch, next_value=next_value).squeeze(-1)
     reward = batch["next", "reward"].squeeze(-1)
@@ -217,12 +246,25 @@ def test_update_stores_only_the_loss_keys_and_counts_steps():
     # warm-up reached with the second batch; each batch from then on buys 0.25 * 24 steps
     assert [m["train/gradient_steps"] for m in metrics] == [0, 6, 12]
     assert metrics[-1]["train/replay_size"] == 72
-    for key in ("train/q_mean", "loss/critic", "loss/actor", "loss/alpha", "train/alpha", "train/entropy",
-                "time/updates_per_s"):
+    for key in (
+        "train/q_mean",
+        "loss/critic",
+        "loss/actor",
+        "loss/alpha",
+        "train/alpha",
+        "train/entropy",
+        "time/updates_per_s",
+    ):
         assert math.isfinite(metrics[-1][key]), key
     stored = set(learner.replay.buffer._storage._storage.keys(True, True)) - {"index"}  # TorchRL's own
-    assert stored == {"observation", "action", ("next", "observation"), ("next", "reward"),
-                      ("next", "terminated"), ("next", "done")}
+    assert stored == {
+        "observation",
+        "action",
+        ("next", "observation"),
+        ("next", "reward"),
+        ("next", "terminated"),
+        ("next", "done"),
+    }
     # the statistics took in every collected observation before the steps
     assert learner.obs_norm.stats.count.item() == pytest.approx(72, abs=1e-3)
 
@@ -322,7 +364,9 @@ def test_a_damaged_or_mismatched_replay_file_is_a_clear_error(tmp_path):
     with pytest.raises(CheckpointError, match=r"not a readable replay buffer.*resume=false"):
         other.load_files(tmp_path, state)
     path.unlink()
-    with pytest.raises(CheckpointError, match=r"replay-0+16\.pt: the replay buffer the checkpoint refers to is missing"):
+    with pytest.raises(
+        CheckpointError, match=r"replay-0+16\.pt: the replay buffer the checkpoint refers to is missing"
+    ):
         other.load_files(tmp_path, state)
 
 
@@ -351,9 +395,16 @@ def test_make_policy_loads_the_learners_policy_and_is_deterministic():
 
 def test_sac_improves_the_return_of_a_small_task():
     torch.manual_seed(0)
-    learner, _, env = learner_for("algo.hidden_sizes=[64,64]", "algo.critic_hidden_sizes=[64,64]",
-                                  "algo.batch_size=64", "algo.gamma=0.5", "algo.actor_lr=1e-3",
-                                  "algo.critic_lr=1e-3", "algo.warmup_frames=64", "algo.init_alpha=0.1")
+    learner, _, env = learner_for(
+        "algo.hidden_sizes=[64,64]",
+        "algo.critic_hidden_sizes=[64,64]",
+        "algo.batch_size=64",
+        "algo.gamma=0.5",
+        "algo.actor_lr=1e-3",
+        "algo.critic_lr=1e-3",
+        "algo.warmup_frames=64",
+        "algo.init_alpha=0.1",
+    )
     eval_env = track_env(seed=123)
 
     def deterministic_return():
@@ -372,13 +423,16 @@ def test_sac_improves_the_return_of_a_small_task():
 # -- settings -----------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("overrides,match", [
-    (["algo.critic_type=batchrenorm"], "needs algo.variant=crossq"),
-    (["algo.mirror_coef=0.5"], "mirror-symmetry loss is not implemented for algo=sac"),
-    (["algo.variant=td3"], "algo.variant must be one of"),
-    (["algo.critic_type=simba", "algo.critic_hidden_sizes=[64,32]"], "residual blocks of one width"),
-    (["algo.target_entropy=lots"], "'auto' or a number"),
-])
+@pytest.mark.parametrize(
+    "overrides,match",
+    [
+        (["algo.critic_type=batchrenorm"], "needs algo.variant=crossq"),
+        (["algo.mirror_coef=0.5"], "mirror-symmetry loss is not implemented for algo=sac"),
+        (["algo.variant=td3"], "algo.variant must be one of"),
+        (["algo.critic_type=simba", "algo.critic_hidden_sizes=[64,32]"], "residual blocks of one width"),
+        (["algo.target_entropy=lots"], "'auto' or a number"),
+    ],
+)
 def test_unsupported_settings_are_clear_errors(overrides, match):
     with pytest.raises(ValueError, match=match):
         learner_for(*overrides)
@@ -387,13 +441,19 @@ def test_unsupported_settings_are_clear_errors(overrides, match):
 # -- every arch through make_env ------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("arch,variant,critic", [("simple", "sac", "simba"),
-                                                 ("locomotion", "crossq", "batchrenorm")])
+@pytest.mark.parametrize("arch,variant,critic", [("simple", "sac", "simba"), ("locomotion", "crossq", "batchrenorm")])
 def test_each_arch_builds_and_updates_through_make_env(tmp_path, arch, variant, critic):
     from footsteps.training.builders import make_env
 
-    overrides = [f"arch={arch}", f"algo.variant={variant}", f"algo.critic_type={critic}", "env.num_envs=2",
-                 "algo.warmup_frames=16", "algo.batch_size=16", "algo.utd_ratio=0.25"]
+    overrides = [
+        f"arch={arch}",
+        f"algo.variant={variant}",
+        f"algo.critic_type={critic}",
+        "env.num_envs=2",
+        "algo.warmup_frames=16",
+        "algo.batch_size=16",
+        "algo.utd_ratio=0.25",
+    ]
     if arch != "simple":
         from footsteps.decoders.testing import write_mocapact_checkpoint
 
@@ -408,7 +468,9 @@ def test_each_arch_builds_and_updates_through_make_env(tmp_path, arch, variant, 
         assert math.isfinite(metrics[-1]["loss/critic"]) and math.isfinite(metrics[-1]["train/q_mean"])
         low, high = env.action_spec.space.low, env.action_spec.space.high
         stored = learner.replay.buffer._storage._storage["action"][: len(learner.replay)]
-        assert ((stored >= low.reshape(-1, stored.shape[-1])[0]) & (stored <= high.reshape(-1, stored.shape[-1])[0])).all()
+        assert (
+            (stored >= low.reshape(-1, stored.shape[-1])[0]) & (stored <= high.reshape(-1, stored.shape[-1])[0])
+        ).all()
         policy = make_policy(cfg, env)
         policy.load_state_dict(learner.policy.state_dict())
     finally:

@@ -24,9 +24,17 @@ ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
 EMBED = {"locomotion": 5, "general": 8}
 NUM_ENVS, FRAMES_PER_BATCH = 4, 128
-SMALL = ["experiment=smoke_sac", "logger=csv", f"env.num_envs={NUM_ENVS}", "env.num_threads=1",
-         f"algo.frames_per_batch={FRAMES_PER_BATCH}", "algo.warmup_frames=128", "algo.batch_size=32",
-         "algo.utd_ratio=0.125", "torch_threads=1"]
+SMALL = [
+    "experiment=smoke_sac",
+    "logger=csv",
+    f"env.num_envs={NUM_ENVS}",
+    "env.num_threads=1",
+    f"algo.frames_per_batch={FRAMES_PER_BATCH}",
+    "algo.warmup_frames=128",
+    "algo.batch_size=32",
+    "algo.utd_ratio=0.125",
+    "torch_threads=1",
+]
 STARTUP_TIMEOUT = 240
 
 register_configs()
@@ -61,8 +69,17 @@ def test_every_arch_trains_with_sac_and_its_policy_evaluates(tmp_path, arch, var
     cfg = make_config([*SMALL, *arch_overrides(arch, tmp_path), "algo.total_frames=384", *extra])
     run_dir = tmp_path / "run"
     metrics = run_training(cfg, run_dir)
-    for key in ("train/q_mean", "loss/critic", "loss/actor", "train/alpha", "train/entropy",
-                "train/replay_size", "time/updates_per_s", "time/fps", "train/episode_length"):
+    for key in (
+        "train/q_mean",
+        "loss/critic",
+        "loss/actor",
+        "train/alpha",
+        "train/entropy",
+        "train/replay_size",
+        "time/updates_per_s",
+        "time/fps",
+        "train/episode_length",
+    ):
         assert key in metrics, key
     assert metrics["train/replay_size"] == 384
     state = load_checkpoint(checkpoint_path(run_dir))
@@ -127,14 +144,24 @@ def assert_same(actual, expected, what):
 def test_a_sigkilled_sac_run_resumes_with_a_monotonic_history(tmp_path):
     run_dir = tmp_path / "run"
     total = 8 * FRAMES_PER_BATCH
-    args = [*SMALL, f"algo.total_frames={total}", "checkpoint_every=2", f"run_dir={run_dir}",
-            f"hydra.run.dir={tmp_path / 'hydra'}"]
+    args = [
+        *SMALL,
+        f"algo.total_frames={total}",
+        "checkpoint_every=2",
+        f"run_dir={run_dir}",
+        f"hydra.run.dir={tmp_path / 'hydra'}",
+    ]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
 
     def start(log: Path) -> subprocess.Popen:
         with open(log, "w") as out:
-            return subprocess.Popen([sys.executable, "-m", "footsteps.train", *args], cwd=tmp_path,
-                                    env=env, stdout=out, stderr=subprocess.STDOUT)
+            return subprocess.Popen(
+                [sys.executable, "-m", "footsteps.train", *args],
+                cwd=tmp_path,
+                env=env,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+            )
 
     path = checkpoint_path(run_dir)
     proc = start(tmp_path / "first.log")
@@ -142,8 +169,10 @@ def test_a_sigkilled_sac_run_resumes_with_a_monotonic_history(tmp_path):
     try:
         while not path.exists():
             if proc.poll() is not None:
-                pytest.fail(f"exited ({proc.returncode}) before its first checkpoint:\n"
-                            f"{(tmp_path / 'first.log').read_text()[-3000:]}")
+                pytest.fail(
+                    f"exited ({proc.returncode}) before its first checkpoint:\n"
+                    f"{(tmp_path / 'first.log').read_text()[-3000:]}"
+                )
             assert time.monotonic() < deadline, "no checkpoint in time"
             time.sleep(0.05)
         # past the first checkpoint, before the end: a kill with no chance to save

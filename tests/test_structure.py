@@ -96,7 +96,8 @@ def test_run_folder_names_are_not_written_out_elsewhere():
     literal = re.compile(r"""["'](config\.yaml|checkpoints|checkpoint\.pt|status\.json|wandb_run_id)["']""")
     offenders = [
         f"{path.relative_to(ROOT)}:{i}"
-        for path in PACKAGE.rglob("*.py") if path.name != "run_folder.py"
+        for path in PACKAGE.rglob("*.py")
+        if path.name != "run_folder.py"
         for i, line in enumerate(path.read_text().splitlines(), 1)
         if literal.search(line)
     ]
@@ -112,7 +113,8 @@ def test_nothing_outside_the_env_reads_its_internals():
     )
     offenders = [
         f"{path.relative_to(ROOT)}:{i}: {line.strip()}"
-        for path in PACKAGE.rglob("*.py") if path.name != "footstep_env.py"
+        for path in PACKAGE.rglob("*.py")
+        if path.name != "footstep_env.py"
         for i, line in enumerate(path.read_text().splitlines(), 1)
         if internals.search(line.split("#")[0])
     ]

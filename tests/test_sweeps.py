@@ -196,9 +196,16 @@ def test_joblib_three_architectures_in_parallel_with_a_thread_budget(tmp_path):
         write_mocapact_checkpoint(cache / f"{name}.ckpt", embed_size=5 + seed, seed=seed)
     sweep_dir, log = tmp_path / "joblib", tmp_path / "joblib.log"
     proc = sweep(
-        sweep_dir, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "logger=csv",
-        "algo.total_frames=512", "algo.minibatch_size=128", "arch=simple,locomotion,general", "seed=0",
-        log=log, env={"FOOTSTEPS_CACHE": str(cache)},
+        sweep_dir,
+        "hydra/launcher=joblib",
+        "hydra.launcher.n_jobs=2",
+        "logger=csv",
+        "algo.total_frames=512",
+        "algo.minibatch_size=128",
+        "arch=simple,locomotion,general",
+        "seed=0",
+        log=log,
+        env={"FOOTSTEPS_CACHE": str(cache)},
     )
     assert wait(proc, log) == 0, log.read_text()[-4000:]
     budget = max(1, available_cores() // 2)
@@ -223,9 +230,16 @@ def test_submitit_local_preempted_job_is_requeued_and_resumes(tmp_path):
     pytest.importorskip("submitit")
     sweep_dir, log = tmp_path / "submitit", tmp_path / "submitit.log"
     proc = sweep(
-        sweep_dir, "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10", "arch=simple",
-        "hydra.launcher.cpus_per_task=1", "logger=csv", "algo.total_frames=1024",
-        "algo.minibatch_size=128", "seed=0,1", log=log,
+        sweep_dir,
+        "hydra/launcher=submitit_local",
+        "hydra.launcher.timeout_min=10",
+        "arch=simple",
+        "hydra.launcher.cpus_per_task=1",
+        "logger=csv",
+        "algo.total_frames=1024",
+        "algo.minibatch_size=128",
+        "seed=0,1",
+        log=log,
     )
     job = wait_for_update(sweep_dir, "seed=0", proc, log)
     first_pid = status(job)["pid"]
@@ -258,10 +272,18 @@ def test_ray_launcher_preset_runs_the_sweep(tmp_path):
     )
     sweep_dir, log = tmp_path / "ray", tmp_path / "ray.log"
     proc = sweep(
-        sweep_dir, "hydra.searchpath=[file://launchers/ray]", "hydra/launcher=ray_cluster",
-        "hydra.launcher.ray.init.address=null", "+hydra.launcher.ray.init.num_cpus=2",
-        "+hydra.launcher.ray.init.include_dashboard=false", "hydra.launcher.ray.remote.num_cpus=1",
-        "arch=simple", "logger=csv", "algo.total_frames=512", "algo.minibatch_size=128", "seed=0,1",
+        sweep_dir,
+        "hydra.searchpath=[file://launchers/ray]",
+        "hydra/launcher=ray_cluster",
+        "hydra.launcher.ray.init.address=null",
+        "+hydra.launcher.ray.init.num_cpus=2",
+        "+hydra.launcher.ray.init.include_dashboard=false",
+        "hydra.launcher.ray.remote.num_cpus=1",
+        "arch=simple",
+        "logger=csv",
+        "algo.total_frames=512",
+        "algo.minibatch_size=128",
+        "seed=0,1",
         log=log,
     )
     assert wait(proc, log) == 0, log.read_text()[-4000:]
@@ -283,8 +305,20 @@ def test_ray_launcher_preset_runs_the_sweep(tmp_path):
         ({"_target_": "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher", "n_jobs": 64}, 1),
         ({"_target_": "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher", "n_jobs": -1}, 1),
         ({"_target_": "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher", "cpus_per_task": 8}, 8),
-        ({"_target_": "hydra_plugins.hydra_submitit_launcher.submitit_launcher.LocalLauncher", "cpus_per_task": None}, None),
-        ({"_target_": "hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher", "ray": {"remote": {"num_cpus": 2}}}, 2),
+        (
+            {
+                "_target_": "hydra_plugins.hydra_submitit_launcher.submitit_launcher.LocalLauncher",
+                "cpus_per_task": None,
+            },
+            None,
+        ),
+        (
+            {
+                "_target_": "hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher",
+                "ray": {"remote": {"num_cpus": 2}},
+            },
+            2,
+        ),
     ],
 )
 def test_thread_budget(launcher, expected):
@@ -329,10 +363,13 @@ def test_slurm_preset_sbatch_script(tmp_path, monkeypatch):
     executor = submitit.AutoExecutor(folder=tmp_path, cluster="slurm", slurm_max_num_timeout=params["max_num_timeout"])
     base = set(OmegaConf.structured(BaseQueueConf).keys())
     skip = {"_target_", "submitit_folder", "max_num_timeout"}
-    executor.update_parameters(**{
-        (k if k in base else f"slurm_{k}"): ("footsteps" if k == "name" else v)
-        for k, v in params.items() if k not in skip
-    })
+    executor.update_parameters(
+        **{
+            (k if k in base else f"slurm_{k}"): ("footsteps" if k == "name" else v)
+            for k, v in params.items()
+            if k not in skip
+        }
+    )
     text = executor._executor._make_submission_file_text("python -u -m submitit.core._submit x", "uid")
     for line in (
         "#SBATCH --partition=learnlab",
@@ -359,8 +396,8 @@ class _FakeSubmititHandler:
 
 
 def test_stop_request_hands_the_preemption_signal_to_submitit(monkeypatch):
-    from footsteps.training.stop import StopRequest
     from footsteps.training.jobs import hand_on_signal
+    from footsteps.training.stop import StopRequest
 
     fake = _FakeSubmititHandler()
     previous = signal.signal(signal.SIGUSR2, fake.checkpoint_and_try_requeue)
@@ -393,11 +430,17 @@ def test_sweep_summary_cli(tmp_path, capsys):
     for name, state, rows in (("seed=0", "done", [(256, 1.0), (512, 2.5)]), ("seed=1", "failed", [])):
         job = tmp_path / name
         job.mkdir()
-        (job / "status.json").write_text(json.dumps({
-            "state": state, "frames": rows[-1][0] if rows else 0, "total_frames": 512,
-            "error": "RuntimeError: boom\nmore" if state == "failed" else None,
-            "job": {"overrides": [name]},
-        }))
+        (job / "status.json").write_text(
+            json.dumps(
+                {
+                    "state": state,
+                    "frames": rows[-1][0] if rows else 0,
+                    "total_frames": 512,
+                    "error": "RuntimeError: boom\nmore" if state == "failed" else None,
+                    "job": {"overrides": [name]},
+                }
+            )
+        )
         if rows:
             with open(job / "metrics.csv", "w", newline="") as f:
                 writer = csv.writer(f)

@@ -24,8 +24,7 @@ def run(foot_pos, target_xyz, steps, index=None, num_steps=20):
     dwell = np.zeros(n, dtype=int)
     reached_log = []
     for _ in range(steps):
-        index, dwell, reached = advance_targets(foot_pos, target_xyz, index, dwell, num_steps,
-                                                RADIUS, DWELL)
+        index, dwell, reached = advance_targets(foot_pos, target_xyz, index, dwell, num_steps, RADIUS, DWELL)
         reached_log.append(reached)
     return index, dwell, np.array(reached_log)
 
@@ -70,10 +69,9 @@ def test_index_saturates_at_the_last_footstep():
     target = np.zeros((2, 3))
     feet = feet_at([[0.0, 0.0]] * 2, [[0.0, 0.0]] * 2)
     num_steps = np.array([20, 6])
-    index, _, reached = run(feet, target, 3 * DWELL, index=np.array([18, 4]),
-                            num_steps=num_steps)
+    index, _, reached = run(feet, target, 3 * DWELL, index=np.array([18, 4]), num_steps=num_steps)
     np.testing.assert_array_equal(index, [19, 5])
-    assert reached[DWELL - 1::DWELL].all()  # the dwell keeps completing on the last footstep
+    assert reached[DWELL - 1 :: DWELL].all()  # the dwell keeps completing on the last footstep
 
 
 def test_current_targets_are_index_and_next_clamped_to_the_plan():
@@ -94,8 +92,7 @@ def test_seconds_to_steps_rounds_and_is_at_least_one():
 
 def test_zero_dwell_steps_is_rejected():
     with pytest.raises(ValueError, match="dwell_steps"):
-        advance_targets(np.zeros((1, 2, 3)), np.ones((1, 3)), np.zeros(1, int),
-                        np.zeros(1, int), 20, RADIUS, 0)
+        advance_targets(np.zeros((1, 2, 3)), np.ones((1, 3)), np.zeros(1, int), np.zeros(1, int), 20, RADIUS, 0)
 
 
 def test_target_config_defaults_and_validation():

@@ -48,7 +48,7 @@ def test_the_task_state_is_the_state_the_rewards_scored(env):
     rollout = env.rollout(40, random_policy(), break_when_any_done=False)
     nxt = rollout.get("next")
     task = nxt.get("task")
-    for name, (shape, dtype, _) in TASK_STATE.items():
+    for name, (_shape, dtype, _) in TASK_STATE.items():
         value = task.get(name)
         assert value.dtype == dtype, name
         assert value.shape[:2] == (3, 40), name

@@ -6,14 +6,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 import torch
 from tensordict import TensorDict
+from test_footstep_env import _cross_legs, step_holding
 
 from footsteps.envs.config import EnvConfig, TerminationConfig
 from footsteps.envs.footstep_env import TERMINATION_CAUSES, FootstepEnv
 from footsteps.training.episode_stats import EpisodeCounts, episode_stats
-from test_footstep_env import _cross_legs, step_holding
 
 
 def _collide_env0(env, td):
@@ -58,21 +57,31 @@ def _batch(done_rows, truncated_rows, steps):
     """A [2, T] batch whose envs end episodes where done_rows says, with step counts given."""
     done = torch.tensor(done_rows, dtype=torch.bool).unsqueeze(-1)
     truncated = torch.tensor(truncated_rows, dtype=torch.bool).unsqueeze(-1)
-    nxt = TensorDict({
-        "done": done, "terminated": done & ~truncated, "truncated": truncated,
-        "step_count": torch.tensor(steps).unsqueeze(-1),
-        "footsteps_reached": torch.ones(done.shape, dtype=torch.int64),
-        "reward": torch.full(done.shape, 0.5),
-        "termination": TensorDict({"height": done & ~truncated, "self_collision": torch.zeros_like(done),
-                                   "diverged": torch.zeros_like(done)}, batch_size=done.shape[:2]),
-    }, batch_size=done.shape[:2])
+    nxt = TensorDict(
+        {
+            "done": done,
+            "terminated": done & ~truncated,
+            "truncated": truncated,
+            "step_count": torch.tensor(steps).unsqueeze(-1),
+            "footsteps_reached": torch.ones(done.shape, dtype=torch.int64),
+            "reward": torch.full(done.shape, 0.5),
+            "termination": TensorDict(
+                {
+                    "height": done & ~truncated,
+                    "self_collision": torch.zeros_like(done),
+                    "diverged": torch.zeros_like(done),
+                },
+                batch_size=done.shape[:2],
+            ),
+        },
+        batch_size=done.shape[:2],
+    )
     return TensorDict({"next": nxt}, batch_size=done.shape[:2])
 
 
 def test_episode_length_counts_the_unfinished_episodes():
     # env 0 falls at steps 2 and 4 (lengths 2 and 2); env 1 runs all 4 steps of a long episode.
-    data = _batch([[0, 1, 0, 1], [0, 0, 0, 0]], [[0, 0, 0, 0], [0, 0, 0, 0]],
-                  [[1, 2, 1, 2], [301, 302, 303, 304]])
+    data = _batch([[0, 1, 0, 1], [0, 0, 0, 0]], [[0, 0, 0, 0], [0, 0, 0, 0]], [[1, 2, 1, 2], [301, 302, 303, 304]])
     stats = episode_stats(data, max_steps=800)
     assert stats["finished_length"] == 2.0  # what a finished-only mean reports
     assert stats["episode_length"] == 8 / 2  # env-frames per ended episode

@@ -99,8 +99,7 @@ def runs(tmp_path_factory):
 def kl_run(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("kl") / "run"
     # 4 epochs x 4 minibatches: without the early stop, 16 steps per update.
-    overrides = ["arch=simple", *SMALL, "logger=csv", "algo.target_kl=1e-6", "algo.epochs=4",
-                 "algo.minibatch_size=64"]
+    overrides = ["arch=simple", *SMALL, "logger=csv", "algo.target_kl=1e-6", "algo.epochs=4", "algo.minibatch_size=64"]
     train(overrides, run_dir)
     return read_metrics(run_dir)
 
@@ -132,10 +131,16 @@ def test_metrics_csv(runs, arch):
     rows = read_metrics(runs[arch]["dir"])
     assert [int(r["step"]) for r in rows] == [FRAMES_PER_BATCH * (i + 1) for i in range(UPDATES)]
     columns = [
-        "train/episode_length", "train/reward", "train/episode_reward",
+        "train/episode_length",
+        "train/reward",
+        "train/episode_reward",
         *(f"train/reward_terms/{t}" for t in REWARD_TERMS),
-        "loss/loss_objective", "loss/loss_critic", "loss/kl_approx", "loss/grad_norm",
-        "loss/minibatch_steps", "time/fps",
+        "loss/loss_objective",
+        "loss/loss_critic",
+        "loss/kl_approx",
+        "loss/grad_norm",
+        "loss/minibatch_steps",
+        "time/fps",
     ]
     for row in rows:
         for col in columns:
@@ -144,8 +149,16 @@ def test_metrics_csv(runs, arch):
         assert float(row["time/fps"]) > 0
         assert 1 <= float(row["train/episode_length"]) <= 100  # smoke truncates at 100 steps
         # train/reward is the weighted sum of the terms (thesis Eq. 5.1), before normalization.
-        weights = {"grf": 0.15, "spd": 0.15, "step": 0.45, "orient": 0.05, "height": 0.05,
-                   "upper": 0.05, "action": 0.05, "torque": 0.05}
+        weights = {
+            "grf": 0.15,
+            "spd": 0.15,
+            "step": 0.45,
+            "orient": 0.05,
+            "height": 0.05,
+            "upper": 0.05,
+            "action": 0.05,
+            "torque": 0.05,
+        }
         expected = sum(w * float(row[f"train/reward_terms/{t}"]) for t, w in weights.items())
         assert math.isclose(float(row["train/reward"]), expected, rel_tol=1e-4, abs_tol=1e-5)
     # run_training returns the last row.
@@ -217,12 +230,21 @@ def test_kl_early_stop(kl_run):
 
 def test_diverged_policy_fails_clearly(tmp_path):
     """A NaN in the policy's weights stops training with the env's message, not a crash."""
-    from footsteps.training.stop import StopRequest
     from footsteps.training.loop import Trainer
+    from footsteps.training.stop import StopRequest
 
-    cfg = make_config(["arch=simple", "experiment=smoke", "logger=none", "env.num_envs=2",
-                       "algo.frames_per_batch=16", "algo.total_frames=32", "algo.minibatch_size=16",
-                       "torch_threads=1"])
+    cfg = make_config(
+        [
+            "arch=simple",
+            "experiment=smoke",
+            "logger=none",
+            "env.num_envs=2",
+            "algo.frames_per_batch=16",
+            "algo.total_frames=32",
+            "algo.minibatch_size=16",
+            "torch_threads=1",
+        ]
+    )
     trainer = Trainer(cfg, tmp_path / "run")
     try:
         with torch.no_grad():

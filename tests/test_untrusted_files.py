@@ -25,9 +25,9 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from footsteps import run_folder
 from footsteps.config_checks import ConfigError, config_problems, unknown_keys
 from footsteps.evaluation.testing import compose_train_config
+from footsteps.run_folder import LOCK_FILE as LOCK_NAME
 from footsteps.run_folder import MARKER_FILE, RunFolderError, claim_run_folder
 from footsteps.safe_files import UnsafeFileError, confined_path, load_yaml_bounded, read_csv_table
 from footsteps.training.checkpoint import (
@@ -38,12 +38,19 @@ from footsteps.training.checkpoint import (
     rng_state,
     save_checkpoint,
 )
-from footsteps.training.run_lock import LOCK_NAME, RunFolderBusyError, RunLock
+from footsteps.training.run_lock import RunFolderBusyError, RunLock
 
 ROOT = Path(__file__).resolve().parents[1]
 FAST = 5.0  # seconds: what "fails at once" means here, on a loaded machine
-SMALL = ["experiment=smoke", "logger=csv", "env.num_envs=2", "algo.frames_per_batch=64",
-         "algo.minibatch_size=32", "algo.total_frames=128", "algo.hidden_sizes=[8]"]
+SMALL = [
+    "experiment=smoke",
+    "logger=csv",
+    "env.num_envs=2",
+    "algo.frames_per_batch=64",
+    "algo.minibatch_size=32",
+    "algo.total_frames=128",
+    "algo.hidden_sizes=[8]",
+]
 
 
 @pytest.fixture(scope="module")
@@ -57,10 +64,16 @@ def config_dict(cfg) -> dict:
 
 def checkpoint_state(cfg, frames: int = 128, **changes) -> dict:
     """What a Trainer saves, by hand: the common entries and a learner's."""
-    state = {"arch": cfg.arch.name, "policy": {"net.weight": torch.ones(2, 3), "net.bias": torch.zeros(2)},
-             "frames": frames, "updates": 2, "rng": rng_state(), "env_rng": [],
-             "config": config_dict(cfg),
-             "learner": {"critic": {"w": torch.ones(3)}, "optimizer": {"state": {}, "param_groups": []}}}
+    state = {
+        "arch": cfg.arch.name,
+        "policy": {"net.weight": torch.ones(2, 3), "net.bias": torch.zeros(2)},
+        "frames": frames,
+        "updates": 2,
+        "rng": rng_state(),
+        "env_rng": [],
+        "config": config_dict(cfg),
+        "learner": {"critic": {"w": torch.ones(3)}, "optimizer": {"state": {}, "param_groups": []}},
+    }
     state.update(changes)
     return state
 
@@ -84,8 +97,9 @@ def cli(module: str, *args: str, cwd: Path, env: dict | None = None) -> subproce
     environment = {**os.environ, "PYTHONPATH": str(ROOT), "WANDB_MODE": "offline"}
     environment.pop("HYDRA_FULL_ERROR", None)
     environment.update(env or {})
-    return subprocess.run([sys.executable, "-m", module, *args], env=environment, cwd=cwd,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", module, *args], env=environment, cwd=cwd, capture_output=True, text=True, timeout=300
+    )
 
 
 # -- 1. paths read from a run's files stay inside the run ----------------------------------------
@@ -105,9 +119,13 @@ def test_plot_paths_never_leave_the_run(tmp_path, cfg, caplog):
     plots.mkdir(parents=True)
     (plots / "link.png").symlink_to(secret)
     (plots / "own.png").write_bytes(PNG.replace(b"secret", b"public"))
-    metrics = {"plots": {"fig8_3a_foot_speeds": str(secret),  # absolute
-                         "fig8_3b_foot_forces": "../../home/id_rsa.png",  # climbs out
-                         "fig8_4_foot_phases": "plots/link.png"}}  # a link out
+    metrics = {
+        "plots": {
+            "fig8_3a_foot_speeds": str(secret),  # absolute
+            "fig8_3b_foot_forces": "../../home/id_rsa.png",  # climbs out
+            "fig8_4_foot_phases": "plots/link.png",
+        }
+    }  # a link out
     out = tmp_path / "compare"
     out.mkdir()
     started = time.monotonic()
@@ -116,8 +134,9 @@ def test_plot_paths_never_leave_the_run(tmp_path, cfg, caplog):
     assert time.monotonic() - started < FAST
     assert base64.b64encode(PNG).decode()[:40] not in html and "secret" not in html
     assert caplog.text.count("leads outside") == 3, caplog.text
-    html = _per_run_figures([{"run": str(run), "label": "a", "metrics": {"plots": {
-        "fig8_3a_foot_speeds": "plots/own.png"}}}], out)
+    html = _per_run_figures(
+        [{"run": str(run), "label": "a", "metrics": {"plots": {"fig8_3a_foot_speeds": "plots/own.png"}}}], out
+    )
     assert base64.b64encode(PNG.replace(b"secret", b"public")).decode()[:40] in html
 
     with pytest.raises(UnsafeFileError, match="leads outside"):
@@ -131,8 +150,9 @@ def test_an_evaluation_never_redirects_whose_run_it_is(tmp_path, cfg, caplog):
 
     ours, other = make_run(tmp_path / "ours", cfg), make_run(tmp_path / "other", cfg)
     (ours / "eval").mkdir()
-    (ours / "eval" / "metrics.json").write_text(json.dumps(
-        {"run": str(other), "arch": "simple", "modes": {}, "table_8_1": {}, "plots": {}}))
+    (ours / "eval" / "metrics.json").write_text(
+        json.dumps({"run": str(other), "arch": "simple", "modes": {}, "table_8_1": {}, "plots": {}})
+    )
     with caplog.at_level(logging.WARNING):
         run_dir, metrics = _metrics_for(ours, CompareConfig(runs=[str(ours)]))
     assert run_dir == ours and metrics["run"] == str(ours)
@@ -191,8 +211,12 @@ def test_filesystem_faults_are_clear_errors(tmp_path, monkeypatch):
         claim_run_folder(a_file / "run")
 
     real_open = os.open
-    for code, said in [(errno.ENOSPC, "the disk is full"), (errno.EACCES, "permission denied"),
-                       (errno.EROFS, "read-only")]:
+    for code, said in [
+        (errno.ENOSPC, "the disk is full"),
+        (errno.EACCES, "permission denied"),
+        (errno.EROFS, "read-only"),
+    ]:
+
         def failing_open(path, *args, code=code, **kwargs):
             if str(path).endswith(MARKER_FILE):
                 raise OSError(code, os.strerror(code), str(path))
@@ -269,13 +293,16 @@ def billion_laughs(levels: int = 9) -> str:
     return "\n".join(lines) + "\n"
 
 
-@pytest.mark.parametrize("content,said", [
-    (billion_laughs(), "uses a YAML alias"),
-    ("x: " + "[" * 50_000, "nested too deeply|not valid YAML"),
-    ("x: " + "y" * 2_000_000 + "\n", "larger than"),
-    ("a: !!python/object/apply:os.system ['touch pwned']\n", "not valid YAML"),
-    ("arch: {name: simple}\nrun_dir: ${oc.env:HOME}\n", "is an interpolation"),
-])
+@pytest.mark.parametrize(
+    "content,said",
+    [
+        (billion_laughs(), "uses a YAML alias"),
+        ("x: " + "[" * 50_000, "nested too deeply|not valid YAML"),
+        ("x: " + "y" * 2_000_000 + "\n", "larger than"),
+        ("a: !!python/object/apply:os.system ['touch pwned']\n", "not valid YAML"),
+        ("arch: {name: simple}\nrun_dir: ${oc.env:HOME}\n", "is an interpolation"),
+    ],
+)
 def test_hostile_config_yaml_fails_at_once(tmp_path, cfg, content, said):
     from footsteps.evaluation.runs import RunError, load_run
 
@@ -309,7 +336,7 @@ def test_a_torn_last_row_is_dropped_on_resume(tmp_path, caplog):
         logger = MetricsLogger(SimpleNamespace(backend="csv"), run, {}, "run", resume_step=10)
     assert "torn" in caplog.text
     logger.log({"train/reward": 0.3}, step=2560)
-    steps = [row["step"] for row in csv.DictReader(open(run / "metrics.csv"))]
+    steps = [row["step"] for row in csv.DictReader((run / "metrics.csv").read_text().splitlines())]
     assert steps == ["5", "10", "2560"]  # not 152560
 
 
@@ -354,8 +381,16 @@ def test_a_csv_that_is_not_a_metrics_table_is_moved_aside(tmp_path):
 # -- 6. malformed bookkeeping files ---------------------------------------------------------------
 
 
-@pytest.mark.parametrize("content", ["[1, 2]", '{"state": "done", "frames": "abc"}', "null", "{not json",
-                                     '{"state": "done", "frames": 1e400, "attempts": -3}'])
+@pytest.mark.parametrize(
+    "content",
+    [
+        "[1, 2]",
+        '{"state": "done", "frames": "abc"}',
+        "null",
+        "{not json",
+        '{"state": "done", "frames": 1e400, "attempts": -3}',
+    ],
+)
 def test_a_malformed_status_is_recovered(tmp_path, cfg, content, caplog):
     from footsteps.sweep_summary import job_row
     from footsteps.training.jobs import finished, read_status, write_status
@@ -394,8 +429,9 @@ def test_a_reused_pid_does_not_hold_the_lock(tmp_path, caplog):
         lock = tmp_path / LOCK_NAME
         host = socket.gethostname()
         # a live pid that is not the process that took the lock: another start time
-        lock.write_text(json.dumps({"pid": sleeper.pid, "host": host, "started": "2020-01-01T00:00:00",
-                                    "proc_start": 1}))
+        lock.write_text(
+            json.dumps({"pid": sleeper.pid, "host": host, "started": "2020-01-01T00:00:00", "proc_start": 1})
+        )
         with caplog.at_level(logging.WARNING):
             RunLock(tmp_path).acquire().release()
         assert "now another process" in caplog.text
@@ -403,9 +439,17 @@ def test_a_reused_pid_does_not_hold_the_lock(tmp_path, caplog):
         lock.write_text(json.dumps({"pid": sleeper.pid, "host": host, "started": "2020-01-01T00:00:00"}))
         RunLock(tmp_path).acquire().release()
         # the process that really holds it still does
-        holder = subprocess.Popen([sys.executable, "-c", f"import sys, time; sys.path.insert(0, {str(ROOT)!r}); "
-                                   f"from footsteps.training.run_lock import RunLock; RunLock({str(tmp_path)!r}).acquire(); "
-                                   "print('held', flush=True); time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+        holder = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                f"import sys, time; sys.path.insert(0, {str(ROOT)!r}); "
+                f"from footsteps.training.run_lock import RunLock; RunLock({str(tmp_path)!r}).acquire(); "
+                "print('held', flush=True); time.sleep(60)",
+            ],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
         try:
             assert holder.stdout.readline().strip() == "held"
             with pytest.raises(RunFolderBusyError, match=f"pid {holder.pid}"):
@@ -428,7 +472,7 @@ def test_summary_cells_never_start_a_formula(tmp_path):
     assert main([str(tmp_path / "sweep"), "--metrics", "all", "--quiet"]) == 0
     with open(tmp_path / "sweep" / "summary.csv", newline="") as f:
         header, row = list(csv.reader(f))
-    assert "'=HYPERLINK(\"http://x\",\"y\")" in header and not any(c.startswith("=") for c in header)
+    assert '\'=HYPERLINK("http://x","y")' in header and not any(c.startswith("=") for c in header)
     assert row[header.index("train/reward")] == "-0.5"  # numbers stay numbers
     assert row[header.index("error")] == "'@SUM(A1)"
 
@@ -444,17 +488,22 @@ def test_summary_check_on_a_folder_without_jobs_fails(tmp_path, capsys):
 # -- 7. one checkpoint validation ------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("change,said", [
-    ({"frames": "abc"}, r"'frames' entry is 'abc', but must be an integer >= 0"),
-    ({"updates": -1}, r"'updates' entry is -1"),
-    ({"policy": [1, 2]}, r"'policy' entry is \[1, 2\], but must be a dict of tensors"),
-    ({"config": "x"}, r"'config' entry"),
-    ({"learner": 3}, r"'learner' entry is 3, but must be a dict"),
-    ({"arch": "general"}, r"says arch='general' but its own config says arch='simple'"),
-    ({"policy": {"net.weight": torch.tensor([1.0, float("nan")])}}, r"policy\['net.weight'\] holds 1 non-finite"),
-    ({"learner": {"optimizer": {"state": {0: {"exp_avg": torch.tensor([math.inf])}}}}},
-     r"learner\['optimizer'\]\['state'\]\[0\]\['exp_avg'\] holds 1 non-finite"),
-])
+@pytest.mark.parametrize(
+    "change,said",
+    [
+        ({"frames": "abc"}, r"'frames' entry is 'abc', but must be an integer >= 0"),
+        ({"updates": -1}, r"'updates' entry is -1"),
+        ({"policy": [1, 2]}, r"'policy' entry is \[1, 2\], but must be a dict of tensors"),
+        ({"config": "x"}, r"'config' entry"),
+        ({"learner": 3}, r"'learner' entry is 3, but must be a dict"),
+        ({"arch": "general"}, r"says arch='general' but its own config says arch='simple'"),
+        ({"policy": {"net.weight": torch.tensor([1.0, float("nan")])}}, r"policy\['net.weight'\] holds 1 non-finite"),
+        (
+            {"learner": {"optimizer": {"state": {0: {"exp_avg": torch.tensor([math.inf])}}}}},
+            r"learner\['optimizer'\]\['state'\]\[0\]\['exp_avg'\] holds 1 non-finite",
+        ),
+    ],
+)
 def test_a_damaged_checkpoint_is_one_clear_error(tmp_path, cfg, change, said):
     path = save_checkpoint(tmp_path / "checkpoints" / "checkpoint.pt", checkpoint_state(cfg, **change))
     with pytest.raises(CheckpointError, match=said) as err:
@@ -557,34 +606,56 @@ def test_the_good_config_passes_and_free_form_keys_are_free():
 def test_sac_settings_are_checked_when_sac_runs():
     from footsteps.config_checks import _sac_problems
 
-    values = {"algo.variant": "crossq", "algo.critic_type": "layernorm", "algo.batch_size": 256,
-              "algo.buffer_size": 100, "algo.target_entropy": "lots", "algo.max_grad_norm": None,
-              "algo.critic_hidden_sizes": [256]}
+    values = {
+        "algo.variant": "crossq",
+        "algo.critic_type": "layernorm",
+        "algo.batch_size": 256,
+        "algo.buffer_size": 100,
+        "algo.target_entropy": "lots",
+        "algo.max_grad_norm": None,
+        "algo.critic_hidden_sizes": [256],
+    }
     problems = _sac_problems(lambda key, default=None: values.get(key, default))
     text = " ".join(problems)
     assert "crossq needs algo.critic_type=batchrenorm" in text
     assert "algo.buffer_size=100 must be at least algo.batch_size=256" in text
     assert "algo.target_entropy='lots'" in text
     sac = config_dict(compose_train_config(SMALL))
-    sac["algo"] = {"name": "sac", "total_frames": 128, "frames_per_batch": 64, "gamma": 0.99, "mirror_coef": 0.0,
-                   "hidden_sizes": [8], "activation": "relu", "utd_ratio": 0.0, "batch_size": 0, "tau": 1.5,
-                   "actor_lr": float("nan"), "epochs": 0}
+    sac["algo"] = {
+        "name": "sac",
+        "total_frames": 128,
+        "frames_per_batch": 64,
+        "gamma": 0.99,
+        "mirror_coef": 0.0,
+        "hidden_sizes": [8],
+        "activation": "relu",
+        "utd_ratio": 0.0,
+        "batch_size": 0,
+        "tau": 1.5,
+        "actor_lr": float("nan"),
+        "epochs": 0,
+    }
     problems = " ".join(config_problems(sac))
     assert "algo.utd_ratio=0.0 is out of range" in problems and "algo.tau=1.5" in problems
     assert "algo.actor_lr=nan is not a finite number" in problems
     assert "algo.epochs" not in problems  # a PPO setting: not checked for SAC
     assert config_problems(composed("algo=sac", base=[])) == []
-    problems = " ".join(config_problems(composed("algo=sac", "algo.tau=2", "algo.variant=crossq",
-                                                 "algo.critic_lr=inf", base=[])))
+    problems = " ".join(
+        config_problems(composed("algo=sac", "algo.tau=2", "algo.variant=crossq", "algo.critic_lr=inf", base=[]))
+    )
     assert "algo.tau=2.0 is out of range" in problems and "crossq needs" in problems
     assert "algo.critic_lr=inf is not a finite number" in problems
 
 
 def test_unknown_keys_inside_lists_of_settings():
-    dcfg = composed("task.mode_curriculum.stages=[{frames: 0, mode_probs: {forward: 1.0}}]",
-                    "+task.mode_curriculum.stages.0.bogus=1")
-    assert unknown_keys(dcfg) == ["task.mode_curriculum.stages[0].bogus is not a setting: "
-                                  "task.mode_curriculum.stages[0] has only frames, mode_probs"]
+    dcfg = composed(
+        "task.mode_curriculum.stages=[{frames: 0, mode_probs: {forward: 1.0}}]",
+        "+task.mode_curriculum.stages.0.bogus=1",
+    )
+    assert unknown_keys(dcfg) == [
+        "task.mode_curriculum.stages[0].bogus is not a setting: "
+        "task.mode_curriculum.stages[0] has only frames, mode_probs"
+    ]
 
 
 def test_dataclass_checks_go_through_config_checks():
@@ -600,13 +671,16 @@ def test_dataclass_checks_go_through_config_checks():
         PlannerConfig(mode_probs={"moonwalk": 1.0})
 
 
-@pytest.mark.parametrize("override,said", [
-    ("+foo=1", "foo is not a setting"),
-    ("reward.terms.grf.weight=nan", "reward.terms.grf.weight=nan is not a finite number"),
-    ("device=tpu", "device='tpu' is not a device"),
-    ("env.randomization.spawn_xy=-1", "env.randomization.spawn_xy=-1.0 is out of range"),
-    ("task.phase.shrink=0.7", "task.phase.shrink must be in (0, 0.5)"),
-])
+@pytest.mark.parametrize(
+    "override,said",
+    [
+        ("+foo=1", "foo is not a setting"),
+        ("reward.terms.grf.weight=nan", "reward.terms.grf.weight=nan is not a finite number"),
+        ("device=tpu", "device='tpu' is not a device"),
+        ("env.randomization.spawn_xy=-1", "env.randomization.spawn_xy=-1.0 is out of range"),
+        ("task.phase.shrink=0.7", "task.phase.shrink must be in (0, 0.5)"),
+    ],
+)
 def test_bad_overrides_on_the_command_line(tmp_path, override, said):
     run = tmp_path / "run"
     out = cli("footsteps.train", *SMALL, override, f"run_dir={run}", f"hydra.run.dir={tmp_path / 'h'}", cwd=tmp_path)
@@ -618,8 +692,15 @@ def test_bad_overrides_on_the_command_line(tmp_path, override, said):
 
 
 def test_full_error_shows_the_traceback(tmp_path):
-    out = cli("footsteps.train", *SMALL, "device=tpu", f"run_dir={tmp_path / 'run'}",
-              f"hydra.run.dir={tmp_path / 'h'}", cwd=tmp_path, env={"HYDRA_FULL_ERROR": "1"})
+    out = cli(
+        "footsteps.train",
+        *SMALL,
+        "device=tpu",
+        f"run_dir={tmp_path / 'run'}",
+        f"hydra.run.dir={tmp_path / 'h'}",
+        cwd=tmp_path,
+        env={"HYDRA_FULL_ERROR": "1"},
+    )
     assert out.returncode != 0 and "Traceback" in out.stderr and "ConfigError" in out.stderr
 
 
@@ -628,6 +709,8 @@ def test_a_learner_load_that_fails_is_one_clear_error(tmp_path):
 
     path = tmp_path / "checkpoint.pt"
     state = {"critic": {}}  # no "optimizer": what a learner's load_state_dict meets
-    with pytest.raises(CheckpointError, match=r"cannot load the learner's state .*missing entry 'optimizer'"):
-        with checked_load("the learner's state", path):
-            state["optimizer"]
+    with (
+        pytest.raises(CheckpointError, match=r"cannot load the learner's state .*missing entry 'optimizer'"),
+        checked_load("the learner's state", path),
+    ):
+        state["optimizer"]

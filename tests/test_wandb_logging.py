@@ -14,23 +14,39 @@ import subprocess
 import sys
 
 import pytest
+from wandb_records import history, offline_runs, run_info, wait_for_step
 
 from footsteps.evaluation.testing import compose_train_config
 from footsteps.run_folder import training_video_file
 from footsteps.training.checkpoint import checkpoint_path, load_checkpoint
-from wandb_records import history, offline_runs, run_info, wait_for_step
 
 FPB, UPDATES = 256, 2
 TOTAL = FPB * UPDATES
-SMALL = ["experiment=smoke", "env.num_envs=4", f"algo.frames_per_batch={FPB}", f"algo.total_frames={TOTAL}",
-         "algo.minibatch_size=128", "torch_threads=1", "logger=wandb", "logger.progress_bar=false"]
-CRITIC_KEYS = ("train/explained_variance", "train/value_mean", "train/value_std", "train/value_target_mean",
-               "train/value_target_std", "train/policy_entropy")
+SMALL = [
+    "experiment=smoke",
+    "env.num_envs=4",
+    f"algo.frames_per_batch={FPB}",
+    f"algo.total_frames={TOTAL}",
+    "algo.minibatch_size=128",
+    "torch_threads=1",
+    "logger=wandb",
+    "logger.progress_bar=false",
+]
+CRITIC_KEYS = (
+    "train/explained_variance",
+    "train/value_mean",
+    "train/value_std",
+    "train/value_target_mean",
+    "train/value_target_std",
+    "train/policy_entropy",
+)
 
 
 def gl_renders() -> bool:
-    code = ("import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/>"
-            "</worldbody></mujoco>'); r = mujoco.Renderer(m, 8, 8); r.update_scene(mujoco.MjData(m)); r.render()")
+    code = (
+        'import mujoco; m = mujoco.MjModel.from_xml_string(\'<mujoco><worldbody><geom size="1"/>'
+        "</worldbody></mujoco>'); r = mujoco.Renderer(m, 8, 8); r.update_scene(mujoco.MjData(m)); r.render()"
+    )
     return subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120).returncode == 0
 
 
@@ -73,6 +89,7 @@ def test_wandb_history_and_training_video(run):
     info = run_info(record)
     assert info["job_type"] == "train" and info["group"] == run.name
     video = training_video_file(run, TOTAL)
+
     def has_video(keys):  # a wandb.Video is logged as eval/video/forward/{_type,path,sha256,...}
         return any(k.startswith("eval/video/forward/") for k in keys)
 
@@ -92,8 +109,11 @@ def test_evaluation_joins_the_training_runs_group(run, tmp_path):
     from footsteps.evaluation.schema import EvaluateConfig
 
     out = tmp_path / "eval"
-    result = evaluate_run(EvaluateConfig(run=str(run), modes=["standing"], episodes=1, max_steps=5, video=False,
-                                         wandb=True, out_dir=str(out)))
+    result = evaluate_run(
+        EvaluateConfig(
+            run=str(run), modes=["standing"], episodes=1, max_steps=5, video=False, wandb=True, out_dir=str(out)
+        )
+    )
     wait_for_step(out, TOTAL)
     (evaluation,) = offline_runs(out)
     (training,) = offline_runs(run / "wandb")

@@ -184,8 +184,7 @@ def test_boxes_and_markers_sit_where_each_plan_says(warp_env):
         ground_z = env.physics.contacts.ground_z
         assert np.isfinite(ground_z).all()
         np.testing.assert_allclose(ground_z, cpu_env.physics.contacts.ground_z, atol=1e-3)
-        np.testing.assert_array_equal(env.physics.contacts.self_collision,
-                                      cpu_env.physics.contacts.self_collision)
+        np.testing.assert_array_equal(env.physics.contacts.self_collision, cpu_env.physics.contacts.self_collision)
     finally:
         env.curriculum_frames = 0
         cpu_env.close()
@@ -236,9 +235,15 @@ def test_smoke_training_on_warp_trains_and_resumes(warp_env, tmp_path):
 
     def config(total):
         args = [
-            "experiment=smoke", "env.backend=warp", "device=cpu", "logger=csv",
-            "env.num_envs=2", "algo.frames_per_batch=32", "algo.minibatch_size=16",
-            f"algo.total_frames={total}", "torch_threads=1",
+            "experiment=smoke",
+            "env.backend=warp",
+            "device=cpu",
+            "logger=csv",
+            "env.num_envs=2",
+            "algo.frames_per_batch=32",
+            "algo.minibatch_size=16",
+            f"algo.total_frames={total}",
+            "torch_threads=1",
         ]
         with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
             return OmegaConf.to_object(compose("config", overrides=args))
@@ -259,7 +264,9 @@ def test_gpu_throughput_benchmark_runs_tiny_on_the_cpu_device(warp_env):
     spec.loader.exec_module(bench)
     rows = {name: value for name, value, _ in bench.main(["--tiny", "--device", "cpu"])}
     expected = {"env warp 2", "physics-only 2", "env mujoco 2 (CPU baseline)"} | {
-        f"{algo} {arch} {backend} 2 envs" for algo in ("ppo", "sac") for arch in ("simple", "locomotion")
+        f"{algo} {arch} {backend} 2 envs"
+        for algo in ("ppo", "sac")
+        for arch in ("simple", "locomotion")
         for backend in ("warp", "mujoco")
     }
     assert set(rows) == expected

@@ -23,11 +23,11 @@ def records(path: str | Path):
         if left < HEADER:  # block padding
             pos += left
             continue
-        length = int.from_bytes(data[pos + 4:pos + 6], "little")
+        length = int.from_bytes(data[pos + 4 : pos + 6], "little")
         kind = data[pos + 6]
         if pos + HEADER + length > len(data):
             return  # a record still being written by wandb's core process
-        buf += data[pos + HEADER:pos + HEADER + length]
+        buf += data[pos + HEADER : pos + HEADER + length]
         pos += HEADER + length
         if kind in (1, 4):  # FULL, LAST
             record = pb.Record()
@@ -66,8 +66,12 @@ def run_info(path: str | Path) -> dict:
     """The run record of an offline run file: id, group, job_type and display name."""
     for r in records(path):
         if r.WhichOneof("record_type") == "run":
-            return {"id": r.run.run_id, "group": r.run.run_group, "job_type": r.run.job_type,
-                    "name": r.run.display_name}
+            return {
+                "id": r.run.run_id,
+                "group": r.run.run_group,
+                "job_type": r.run.job_type,
+                "name": r.run.display_name,
+            }
     raise AssertionError(f"{path} has no run record")
 
 
@@ -76,6 +80,10 @@ def history_values(path: str | Path) -> list[tuple[int, dict]]:
     rows = []
     for r in records(path):
         if r.WhichOneof("record_type") == "history":
-            rows.append((int(r.history.step.num),
-                         {item.key or "/".join(item.nested_key): item.value_json for item in r.history.item}))
+            rows.append(
+                (
+                    int(r.history.step.num),
+                    {item.key or "/".join(item.nested_key): item.value_json for item in r.history.item},
+                )
+            )
     return rows

@@ -53,9 +53,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from .layout import mlp_module_index
 from footsteps.safe_files import UnsafeFileError, check_regular_file, python3_name, refuse_torchscript
 
+from .layout import mlp_module_index
 from .restricted_pickle import (
     UnknownPickledClassError,
     restricted_pickle_module,
@@ -190,9 +190,7 @@ def _read_checkpoint_file(path: Path) -> Mapping:
             "(`python -m footsteps.decoders fetch` does this for MoCapAct's multiclip_policy.tar.gz)"
         )
     try:
-        raw = torch.load(
-            path, map_location="cpu", pickle_module=restricted_pickle_module, weights_only=False
-        )
+        raw = torch.load(path, map_location="cpu", pickle_module=restricted_pickle_module, weights_only=False)
     except UnknownPickledClassError as err:
         raise DecoderCheckpointError(
             f"{path}: refusing to unpickle {python3_name(err.module, err.name)}: it is not among the "
@@ -200,13 +198,10 @@ def _read_checkpoint_file(path: Path) -> Mapping:
         ) from None
     except Exception as err:  # torch/zip/pickle all raise their own types here
         raise DecoderCheckpointError(
-            f"{path} is not a readable PyTorch checkpoint (torch.save zip or pickle): "
-            f"{type(err).__name__}: {err}"
+            f"{path} is not a readable PyTorch checkpoint (torch.save zip or pickle): {type(err).__name__}: {err}"
         ) from err
     if not isinstance(raw, Mapping):
-        raise DecoderCheckpointError(
-            f"{path} holds a {type(raw).__name__}, not a Lightning checkpoint dict"
-        )
+        raise DecoderCheckpointError(f"{path} holds a {type(raw).__name__}, not a Lightning checkpoint dict")
     return raw
 
 
@@ -219,9 +214,7 @@ def _require_mapping(container: Mapping, key: str, path: Path, where: str) -> Ma
         )
     value = _as_mapping(container[key])
     if value is None:
-        raise DecoderCheckpointError(
-            f"{path}: {key!r} in {where} is a {type(container[key]).__name__}, not a dict"
-        )
+        raise DecoderCheckpointError(f"{path}: {key!r} in {where} is a {type(container[key]).__name__}, not a dict")
     return value
 
 
@@ -264,8 +257,7 @@ def _activation_name(hparams: Mapping, path: Path) -> str:
         name = getattr(activation, "__name__", repr(activation))
     if name not in SUPPORTED_ACTIVATIONS:
         raise DecoderCheckpointError(
-            f"{path}: unsupported activation_fn {activation!r}; supported: "
-            + ", ".join(SUPPORTED_ACTIVATIONS)
+            f"{path}: unsupported activation_fn {activation!r}; supported: " + ", ".join(SUPPORTED_ACTIVATIONS)
         )
     return name
 
@@ -373,7 +365,7 @@ def _decoder_modules(state_dict: Mapping, path: Path) -> list[tuple[int, dict[st
     for key, value in state_dict.items():
         if not (isinstance(key, str) and key.startswith(_DECODER_PREFIX)):
             continue
-        index, _, param = key[len(_DECODER_PREFIX):].partition(".")
+        index, _, param = key[len(_DECODER_PREFIX) :].partition(".")
         if not index.isdigit() or param not in ("weight", "bias") or not torch.is_tensor(value):
             raise DecoderCheckpointError(f"{path}: unexpected decoder entry {key!r}")
         modules.setdefault(int(index), {})[param] = value.detach().to(torch.float32).clone()
@@ -436,8 +428,7 @@ def _check_io_sizes(layers: list[_DecoderLayer], proprio_size: int, embed_size: 
     outputs = int(layers[-1].weight.shape[0])
     if outputs != ACTION_SIZE:
         raise DecoderCheckpointError(
-            f"{path}: the decoder outputs {outputs} actions, expected {ACTION_SIZE} "
-            "(CMU humanoid V2020 actuators)"
+            f"{path}: the decoder outputs {outputs} actions, expected {ACTION_SIZE} (CMU humanoid V2020 actuators)"
         )
 
 
@@ -456,4 +447,3 @@ def _renumbered_state_dict(layers: list[_DecoderLayer], layer_norm: bool) -> dic
 def normalization_std(var: torch.Tensor) -> torch.Tensor:
     """The std MoCapAct divides by: sqrt(var + 1e-8)."""
     return torch.sqrt(var + NORMALIZATION_EPS)
-

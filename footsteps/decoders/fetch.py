@@ -119,8 +119,9 @@ def fetch_decoders(
     if not force and all(target.is_file() for target in targets.values()):
         return targets
     cache.mkdir(parents=True, exist_ok=True)
-    archive = download_archive(cache, force=force, endpoint=endpoint, hub_cache=hub_cache, timeout=timeout,
-                               progress=progress)
+    archive = download_archive(
+        cache, force=force, endpoint=endpoint, hub_cache=hub_cache, timeout=timeout, progress=progress
+    )
     return extract_checkpoints(archive, cache)
 
 
@@ -152,8 +153,9 @@ def download_archive(
     try:
         # One request, no retries: offline, this fails now rather than after a minute of backoff.
         etag = get_hf_file_metadata(url, timeout=timeout).etag
-        path = hf_hub_download(**where, force_download=force, etag_timeout=timeout,
-                               tqdm_class=None if progress else _SilentBar)
+        path = hf_hub_download(
+            **where, force_download=force, etag_timeout=timeout, tqdm_class=None if progress else _SilentBar
+        )
     except _hub_errors() as err:
         raise DecoderFetchError(
             f"could not download {url}: {_reason(err)}\n" + manual_install_instructions(cache, url)
@@ -213,7 +215,8 @@ def manual_install_instructions(cache: Path, url: str = MOCAPACT_MODELS_URL) -> 
         f"  1. on a machine with internet access, download {url} (about 107 MB);\n"
         f"  2. extract {ARCHIVE_MEMBERS['general']} to {general}\n"
         f"     and {ARCHIVE_MEMBERS['locomotion']} to {locomotion}\n"
-        f"     (or run `python -m footsteps.decoders fetch --cache-dir DIR` there and copy DIR's .ckpt files to {cache});\n"
+        "     (or run `python -m footsteps.decoders fetch --cache-dir DIR` there and copy DIR's .ckpt files "
+        f"to {cache});\n"
         "  3. or set decoder.checkpoint=PATH to use any local MoCapAct multi-clip checkpoint file."
     )
 

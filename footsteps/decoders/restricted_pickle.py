@@ -70,9 +70,7 @@ class PickledStandIn:
 
     def __setstate__(self, state: Any) -> None:
         # Mirrors pickle's default BUILD: dict state, or a (dict, slots dict) pair.
-        if isinstance(state, tuple) and len(state) == 2 and all(
-            s is None or isinstance(s, dict) for s in state
-        ):
+        if isinstance(state, tuple) and len(state) == 2 and all(s is None or isinstance(s, dict) for s in state):
             for part in state:
                 if part:
                     self.__dict__.update(part)

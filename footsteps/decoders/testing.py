@@ -17,8 +17,9 @@ import sys
 import types
 import zipfile
 from collections import OrderedDict
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import numpy as np
 import torch
@@ -136,9 +137,7 @@ def make_checkpoint_dict(
         }
     )
     hyper_parameters = {
-        "observation_space": fakes.Dict(
-            {key: fakes.Box(-np.inf, np.inf, (size,)) for key, size in observables}
-        ),
+        "observation_space": fakes.Dict({key: fakes.Box(-np.inf, np.inf, (size,)) for key, size in observables}),
         "action_space": fakes.Box(-1.0, 1.0, (ACTION_SIZE,)),
         "observables": observable_keys,
         "ref_steps": (1, 2, 3, 4, 5),
@@ -167,7 +166,9 @@ def make_checkpoint_dict(
     state_dict = OrderedDict()
     state_dict.update(_encoder_weights(embed_size, generator))
     proprio = sum(size for _, size in DECODER_OBSERVABLES)
-    state_dict.update(_mlp_weights("action_decoder", proprio + embed_size, hidden_sizes, ACTION_SIZE, layer_norm, generator))
+    state_dict.update(
+        _mlp_weights("action_decoder", proprio + embed_size, hidden_sizes, ACTION_SIZE, layer_norm, generator)
+    )
     return {
         "epoch": 3,
         "global_step": 1000,
@@ -183,8 +184,12 @@ def make_checkpoint_dict(
             },
             "Timer": {"time_elapsed": {"train": 3600.0}},
         },
-        "optimizer_states": [{"state": {0: {"step": torch.tensor(1000.0), "exp_avg": torch.zeros(3)}},
-                              "param_groups": [{"lr": 0.0005, "betas": (0.9, 0.999), "params": [0]}]}],
+        "optimizer_states": [
+            {
+                "state": {0: {"step": torch.tensor(1000.0), "exp_avg": torch.zeros(3)}},
+                "param_groups": [{"lr": 0.0005, "betas": (0.9, 0.999), "params": [0]}],
+            }
+        ],
         "lr_schedulers": [],
         "hparams_name": "kwargs",
         "hyper_parameters": hyper_parameters,

@@ -20,8 +20,8 @@ place, concatenation deleting keys) cannot change what the decoder sees. With
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import torch
 from tensordict import TensorDictBase
@@ -142,7 +142,9 @@ class LowLevelDecoder(Transform):
         for key, size in zip(self.in_keys, self.decoder.obs_sizes):
             shape = observation_spec[key].shape
             if shape[-1:] != (size,):
-                raise ValueError(f"LowLevelDecoder: observation {key!r} has shape {tuple(shape)}, the decoder expects [..., {size}]")
+                raise ValueError(
+                    f"LowLevelDecoder: observation {key!r} has shape {tuple(shape)}, the decoder expects [..., {size}]"
+                )
         return observation_spec[self.in_keys[0]].shape
 
     # --- forward: keep the raw decoder input ------------------------------------------

@@ -31,8 +31,13 @@ FOOT_FORCE_SOURCES = ("touch", "contact")
 ORIENTATION_FRAMES = ("world", "spawn")
 STAND_POSES = ("auto", "mocap", "solved")
 # The enumerated settings' valid values, for footsteps.section_checks.env_problems.
-ENV_CHOICES = {"backend": PHYSICS_BACKENDS, "action_bounds": ACTION_BOUNDS_MODES, "stand_pose": STAND_POSES,
-               "foot_force": FOOT_FORCE_SOURCES, "orientation_frame": ORIENTATION_FRAMES}
+ENV_CHOICES = {
+    "backend": PHYSICS_BACKENDS,
+    "action_bounds": ACTION_BOUNDS_MODES,
+    "stand_pose": STAND_POSES,
+    "foot_force": FOOT_FORCE_SOURCES,
+    "orientation_frame": ORIENTATION_FRAMES,
+}
 
 
 @dataclass
@@ -89,9 +94,7 @@ class EnvConfig:
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     termination: TerminationConfig = field(default_factory=TerminationConfig)
     # The policy's input: these entries concatenated in this order (ObservationAssembly).
-    observation_keys: list[str] = field(
-        default_factory=lambda: [*WALKER_OBSERVABLES, "clock", "footsteps"]
-    )
+    observation_keys: list[str] = field(default_factory=lambda: [*WALKER_OBSERVABLES, "clock", "footsteps"])
 
     def __post_init__(self):
         # The checks live in footsteps.section_checks.env_problems (add new ones there), which
@@ -133,7 +136,4 @@ class RewardConfig:
     terms: dict[str, RewardTermConfig] = field(default_factory=_thesis_terms)
 
     def as_mapping(self) -> dict[str, dict]:
-        return {
-            name: {"weight": float(t.weight), "params": dict(t.params)}
-            for name, t in self.terms.items()
-        }
+        return {name: {"weight": float(t.weight), "params": dict(t.params)} for name, t in self.terms.items()}

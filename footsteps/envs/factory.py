@@ -21,8 +21,9 @@ ACTION_OFFSETS = ("zero", "stand")
 
 def uses_mean_action(reward: RewardConfig) -> bool:
     """Whether a weighted reward term is computed on the policy's mean action."""
-    return any(float(t.weight) != 0.0 and bool((t.params or {}).get("mean_action", False))
-               for t in reward.terms.values())
+    return any(
+        float(t.weight) != 0.0 and bool((t.params or {}).get("mean_action", False)) for t in reward.terms.values()
+    )
 
 
 def make_env(
@@ -72,9 +73,12 @@ def make_env(
     transforms = [] if decoder is None else [decoder]
     if mapped or mean_action:  # the identity map (zero, 1, affine) only to map the mean
         offset = base.stand_targets() if action_offset == "stand" else np.zeros(base.action_spec.shape[-1])
-        transforms.append(JointTargetAffine(torch.as_tensor(offset), action_scale,
-                                            action_map=action_map, map_mean=mean_action))
+        transforms.append(
+            JointTargetAffine(torch.as_tensor(offset), action_scale, action_map=action_map, map_mean=mean_action)
+        )
     frames = (lambda: base.curriculum_frames) if ramps else None
-    transforms += [WeightedRewardSum(weights, ramp_frames=ramps, frames=frames),
-                   ObservationAssembly(env.observation_keys)]
+    transforms += [
+        WeightedRewardSum(weights, ramp_frames=ramps, frames=frames),
+        ObservationAssembly(env.observation_keys),
+    ]
     return TransformedEnv(base, Compose(*transforms))

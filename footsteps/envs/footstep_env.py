@@ -88,11 +88,11 @@ class FootstepEnv(EnvBase):
         self.reward_cfg = reward or RewardConfig()
         n = self.cfg.num_envs
         if self.cfg.foot_force not in FOOT_FORCE_SOURCES:
-            raise ValueError(f"env.foot_force must be one of {FOOT_FORCE_SOURCES} "
-                             f"(got {self.cfg.foot_force!r})")
+            raise ValueError(f"env.foot_force must be one of {FOOT_FORCE_SOURCES} (got {self.cfg.foot_force!r})")
         if self.cfg.orientation_frame not in ORIENTATION_FRAMES:
-            raise ValueError(f"env.orientation_frame must be one of {ORIENTATION_FRAMES} "
-                             f"(got {self.cfg.orientation_frame!r})")
+            raise ValueError(
+                f"env.orientation_frame must be one of {ORIENTATION_FRAMES} (got {self.cfg.orientation_frame!r})"
+            )
         self.termination = TerminationTerms.from_config(self.cfg.termination)
         super().__init__(batch_size=torch.Size([n]), device=device)
         self._camera: FollowCamera | None = None  # made by the first render()
@@ -164,28 +164,19 @@ class FootstepEnv(EnvBase):
         obs["step_count"] = Unbounded((n, 1), dtype=torch.int64, device=self.device)
         obs["footsteps_reached"] = Unbounded((n, 1), dtype=torch.int64, device=self.device)
         cause = lambda: Categorical(2, (n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
-        obs["termination"] = Composite(
-            {name: cause() for name in TERMINATION_CAUSES}, shape=(n,), device=self.device
-        )
+        obs["termination"] = Composite({name: cause() for name in TERMINATION_CAUSES}, shape=(n,), device=self.device)
         obs[JOINTS_TORQUE] = Unbounded((n, self.hm.num_actuators), dtype=torch.float32, device=self.device)
         obs["task"] = task_state_spec(n, self.task.planner.num_steps, self.clock.period, self.device)
         self.observation_spec = Composite(obs, shape=(n,), device=self.device)
-        self.action_spec = Bounded(
-            -1.0, 1.0, (n, self.hm.num_actuators), dtype=torch.float32, device=self.device
-        )
-        terms = {
-            name: Unbounded((n, 1), dtype=torch.float32, device=self.device)
-            for name in self.rewards.names
-        }
+        self.action_spec = Bounded(-1.0, 1.0, (n, self.hm.num_actuators), dtype=torch.float32, device=self.device)
+        terms = {name: Unbounded((n, 1), dtype=torch.float32, device=self.device) for name in self.rewards.names}
         self.reward_spec = Composite(
             reward_terms=Composite(terms, shape=(n,), device=self.device),
             shape=(n,),
             device=self.device,
         )
         flag = lambda: Categorical(2, (n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
-        self.done_spec = Composite(
-            done=flag(), terminated=flag(), truncated=flag(), shape=(n,), device=self.device
-        )
+        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=(n,), device=self.device)
 
     # -- TorchRL API ------------------------------------------------------------------------
 
@@ -247,8 +238,13 @@ class FootstepEnv(EnvBase):
         feet = self._sole_points()
         t1, _ = current_targets(ep.footsteps, ep.index)
         new_index, ep.dwell, reached = advance_targets(
-            feet, t1[:, :3], ep.index, ep.dwell, ep.footsteps.shape[1],
-            self.task.targets.radius, self.dwell_steps,
+            feet,
+            t1[:, :3],
+            ep.index,
+            ep.dwell,
+            ep.footsteps.shape[1],
+            self.task.targets.radius,
+            self.dwell_steps,
         )
         # Reaching footstep k makes k + 1 reached; the last one keeps "reaching" while stood on.
         ep.reached = xp.maximum(ep.reached, xp.where(reached, ep.index + 1, 0))
@@ -330,8 +326,9 @@ class FootstepEnv(EnvBase):
         sim, root = self.physics.sim, self.hm.root_body
         adr = self.hm.root_dof_adr
         velocity = sim.qvel[:, adr : adr + 3]  # a free joint's linear velocity: world frame
-        return assist_force(sim.subtree_com[:, root], self._sole_points(), velocity,
-                            scale * assist.stiffness, scale * assist.damping)
+        return assist_force(
+            sim.subtree_com[:, root], self._sole_points(), velocity, scale * assist.stiffness, scale * assist.damping
+        )
 
     def _count_diverged(self, diverged) -> None:
         if not self._on_host():  # no host read per step: counted there, read by diverged_count
@@ -342,7 +339,9 @@ class FootstepEnv(EnvBase):
             self._diverged_total += count
             log.warning(
                 "%d simulation(s) diverged (MuJoCo warning or non-finite state); ending their "
-                "episodes as terminated (%d so far)", count, self._diverged_total,
+                "episodes as terminated (%d so far)",
+                count,
+                self._diverged_total,
             )
 
     def _checked_action(self, action: torch.Tensor):
@@ -378,8 +377,7 @@ class FootstepEnv(EnvBase):
         if peak > 1.0:
             if not clip:
                 raise ValueError(
-                    f"action outside [-1, 1] (max |a| = {peak:.3f}); set "
-                    "env.action_bounds=clip to clip it instead"
+                    f"action outside [-1, 1] (max |a| = {peak:.3f}); set env.action_bounds=clip to clip it instead"
                 )
             action = action.clip(-1.0, 1.0)
         return action
@@ -466,8 +464,7 @@ class FootstepEnv(EnvBase):
         xp, yaw = self._xp, self.episode.spawn_yaw
         c, s = xp.cos(yaw)[:, None], xp.sin(yaw)[:, None]
         rows = xmat.reshape(len(xmat), 3, 3)
-        return xp.concatenate([c * rows[:, 0] + s * rows[:, 1], c * rows[:, 1] - s * rows[:, 0],
-                               rows[:, 2]], axis=-1)
+        return xp.concatenate([c * rows[:, 0] + s * rows[:, 1], c * rows[:, 1] - s * rows[:, 0], rows[:, 2]], axis=-1)
 
     def _observe(self, feet=None, targets=None) -> tuple[dict, TensorDict]:
         """The walker's and the task's observations (arrays of the physics' namespace, possibly
@@ -490,8 +487,10 @@ class FootstepEnv(EnvBase):
         out["task"] = task.to(dev)
         if terminated is None:
             terminated = truncated = torch.zeros(n, dtype=torch.bool, device=dev)
-        flags = {"terminated": _owned_tensor(terminated).reshape(n, 1).to(dev),
-                 "truncated": _owned_tensor(truncated).reshape(n, 1).to(dev)}
+        flags = {
+            "terminated": _owned_tensor(terminated).reshape(n, 1).to(dev),
+            "truncated": _owned_tensor(truncated).reshape(n, 1).to(dev),
+        }
         flags["done"] = flags["terminated"] | flags["truncated"]
         out.update(flags)
         no_cause = torch.zeros(n, 1, dtype=torch.bool, device=dev)
@@ -500,7 +499,8 @@ class FootstepEnv(EnvBase):
                 name: no_cause if causes is None else _owned_tensor(causes[name]).reshape(n, 1).to(dev)
                 for name in TERMINATION_CAUSES
             },
-            batch_size=[n], device=dev,
+            batch_size=[n],
+            device=dev,
         )
         if terms is not None:
             out["reward_terms"] = TensorDict(
@@ -530,8 +530,9 @@ class FootstepEnv(EnvBase):
         data = self.physics.datas[env_index]
         heading = float(self.episode.footsteps[env_index, 0, 3])  # footstep 0: the spawn heading
         plan = torch.as_tensor(self.episode.footsteps[env_index]).cpu().numpy()  # the whole plan
-        return self._camera.frame(data, data.xpos[self.hm.root_body], heading, plan,
-                                  int(self.episode.reached[env_index]))
+        return self._camera.frame(
+            data, data.xpos[self.hm.root_body], heading, plan, int(self.episode.reached[env_index])
+        )
 
     def _close_camera(self) -> None:
         camera, self._camera = self._camera, None

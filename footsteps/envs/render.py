@@ -45,9 +45,14 @@ def add_plan_markers(scene: mujoco.MjvScene, footsteps: np.ndarray, reached: int
         if scene.ngeom >= scene.maxgeom:
             return
         pos = np.array([step[0], step[1], step[2] + PLAN_DISC[1] + 0.001])
-        mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_CYLINDER,
-                            np.array([PLAN_DISC[0], PLAN_DISC[1], 0.0]), pos, np.eye(3).ravel(),
-                            np.array(PLAN_RGBA[k < reached], dtype=np.float32))
+        mujoco.mjv_initGeom(
+            scene.geoms[scene.ngeom],
+            mujoco.mjtGeom.mjGEOM_CYLINDER,
+            np.array([PLAN_DISC[0], PLAN_DISC[1], 0.0]),
+            pos,
+            np.eye(3).ravel(),
+            np.array(PLAN_RGBA[k < reached], dtype=np.float32),
+        )
         scene.ngeom += 1
 
 
@@ -89,8 +94,14 @@ class FollowCamera:
         self.camera.distance = float(options.distance)
         self.camera.elevation = float(options.elevation)
 
-    def frame(self, data: mujoco.MjData, lookat: np.ndarray, spawn_heading: float,
-              plan: np.ndarray | None = None, reached: int = 0) -> np.ndarray:
+    def frame(
+        self,
+        data: mujoco.MjData,
+        lookat: np.ndarray,
+        spawn_heading: float,
+        plan: np.ndarray | None = None,
+        reached: int = 0,
+    ) -> np.ndarray:
         """[H, W, 3] uint8 RGB of `data` seen from the follow camera, with `plan`'s footsteps."""
         azimuth = float(self.options.azimuth)
         if self.options.relative_azimuth:

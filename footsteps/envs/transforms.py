@@ -28,28 +28,31 @@ class WeightedRewardSum(Transform):
     which FootstepEnv.set_progress keeps current): w_i * min(1, frames() / ramp).
     """
 
-    def __init__(self, weights: Mapping[str, float], out_key: str = "reward",
-                 ramp_frames: Mapping[str, int] | None = None,
-                 frames: Callable[[], float] | None = None):
+    def __init__(
+        self,
+        weights: Mapping[str, float],
+        out_key: str = "reward",
+        ramp_frames: Mapping[str, int] | None = None,
+        frames: Callable[[], float] | None = None,
+    ):
         self.weights = {k: float(w) for k, w in weights.items() if float(w) != 0.0}
         if not self.weights:
             raise ValueError("reward: every term has weight 0; give at least one a weight")
-        self.ramp_frames = {k: int(f) for k, f in (ramp_frames or {}).items()
-                            if int(f) > 0 and k in self.weights}
+        self.ramp_frames = {k: int(f) for k, f in (ramp_frames or {}).items() if int(f) > 0 and k in self.weights}
         if self.ramp_frames and frames is None:
             raise ValueError("WeightedRewardSum: ramped weights need `frames`, the frame count")
         self._frames = frames
-        super().__init__(
-            in_keys=[("reward_terms", k) for k in self.weights], out_keys=[out_key]
-        )
+        super().__init__(in_keys=[("reward_terms", k) for k in self.weights], out_keys=[out_key])
 
     def current_weights(self) -> dict[str, float]:
         """Each term's weight now (the ramped ones scaled by their progress)."""
         if not self.ramp_frames:
             return dict(self.weights)
         frames = float(self._frames())
-        return {k: w * min(1.0, frames / self.ramp_frames[k]) if k in self.ramp_frames else w
-                for k, w in self.weights.items()}
+        return {
+            k: w * min(1.0, frames / self.ramp_frames[k]) if k in self.ramp_frames else w
+            for k, w in self.weights.items()
+        }
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         terms = next_tensordict.get("reward_terms")
@@ -98,8 +101,15 @@ class JointTargetAffine(Transform):
     the same way into MEAN_ACTION_KEY for the env (reward.terms.action.params.mean_action).
     """
 
-    def __init__(self, offset: torch.Tensor, scale: float, action_key: str = "action",
-                 action_map: str = "affine", map_mean: bool = False, margin: float = 0.01):
+    def __init__(
+        self,
+        offset: torch.Tensor,
+        scale: float,
+        action_key: str = "action",
+        action_map: str = "affine",
+        map_mean: bool = False,
+        margin: float = 0.01,
+    ):
         super().__init__(in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key])
         if scale <= 0:
             raise ValueError(f"arch.action_scale must be > 0 (got {scale})")

@@ -36,8 +36,7 @@ log = logging.getLogger("footsteps.compare")
 ARCH_ORDER = ("general", "locomotion", "simple")  # the thesis's Table 8.1 order
 ARCH_COLORS = {"simple": "tab:red", "locomotion": "tab:blue", "general": "tab:green"}
 CURVE_MODES = ("band", "seeds")
-SUCCESS_METRICS = ("plan_fraction", "fall_rate", "footsteps_reached", "episode_length",
-                   "touchdown_distance", "reward")
+SUCCESS_METRICS = ("plan_fraction", "fall_rate", "footsteps_reached", "episode_length", "touchdown_distance", "reward")
 
 
 MAX_METRICS_BYTES = 20_000_000
@@ -54,10 +53,15 @@ def _read_eval_metrics(metrics_file: Path) -> dict | None:
     except (OSError, ValueError) as err:
         log.warning("%s is unreadable (%s); evaluating again", metrics_file, err)
         return None
-    if not (isinstance(metrics, dict) and isinstance(metrics.get("modes"), dict)
-            and isinstance(metrics.get("table_8_1"), dict) and isinstance(metrics.get("arch"), str)
-            and all(isinstance(v, dict) for v in metrics["modes"].values())
-            and isinstance(metrics.get("settings", {}), dict) and isinstance(metrics.get("plots", {}), dict)):
+    if not (
+        isinstance(metrics, dict)
+        and isinstance(metrics.get("modes"), dict)
+        and isinstance(metrics.get("table_8_1"), dict)
+        and isinstance(metrics.get("arch"), str)
+        and all(isinstance(v, dict) for v in metrics["modes"].values())
+        and isinstance(metrics.get("settings", {}), dict)
+        and isinstance(metrics.get("plots", {}), dict)
+    ):
         log.warning("%s is incomplete or not an evaluation; evaluating again", metrics_file)
         return None
     return metrics
@@ -73,8 +77,12 @@ def _metrics_for(path: str | Path, cfg) -> tuple[Path, dict]:
         if metrics is not None:
             log.info("%s: using %s", files.run_dir, metrics_file)
             if metrics.get("run") not in (None, str(files.run_dir)):
-                log.warning("%s names another run (%s); it is %s's evaluation, as the folder says",
-                            metrics_file, metrics.get("run"), files.run_dir)
+                log.warning(
+                    "%s names another run (%s); it is %s's evaluation, as the folder says",
+                    metrics_file,
+                    metrics.get("run"),
+                    files.run_dir,
+                )
             return files.run_dir, {**metrics, "run": str(files.run_dir)}
     from footsteps.evaluation.pipeline import evaluate_run
 
@@ -96,8 +104,7 @@ def _labels(entries: list[dict]) -> None:
 
 def _reduce_block(blocks: list[dict], reduce) -> dict:
     return {
-        q: {leg: {c: float(reduce([b[q][leg][c] for b in blocks])) for c, _ in TABLE_JOINTS}
-            for leg, _ in LEGS}
+        q: {leg: {c: float(reduce([b[q][leg][c] for b in blocks])) for c, _ in TABLE_JOINTS} for leg, _ in LEGS}
         for q, _ in QUANTITIES
     }
 
@@ -129,9 +136,12 @@ def mixed_settings(entries: list[dict]) -> dict[str, dict]:
 
 def _warn_on_mixed_settings(entries: list[dict]) -> None:
     for key, values in mixed_settings(entries).items():
-        log.warning("the runs were evaluated with different %s (%s): their metrics are not directly "
-                    "comparable; re-evaluate them with the same settings (python -m footsteps.evaluate)",
-                    key, ", ".join(f"{run}: {v}" for run, v in values.items()))
+        log.warning(
+            "the runs were evaluated with different %s (%s): their metrics are not directly "
+            "comparable; re-evaluate them with the same settings (python -m footsteps.evaluate)",
+            key,
+            ", ".join(f"{run}: {v}" for run, v in values.items()),
+        )
 
 
 def compare_runs(cfg) -> dict:
@@ -157,22 +167,31 @@ def compare_runs(cfg) -> dict:
     paths = checked
     if not paths:
         raise RunError("no complete runs to compare")
-    out = Path(cfg.out_dir).expanduser() if cfg.out_dir else (
-        Path(cfg.sweep).expanduser() / "compare" if cfg.sweep else Path("compare"))
+    out = (
+        Path(cfg.out_dir).expanduser()
+        if cfg.out_dir
+        else (Path(cfg.sweep).expanduser() / "compare" if cfg.sweep else Path("compare"))
+    )
     out.mkdir(parents=True, exist_ok=True)
 
     entries = []
     for p in paths:
         run_dir, m = _metrics_for(p, cfg)
         seed, frames = m.get("train_seed", 0), m.get("frames")
-        entries.append({"run": str(run_dir), "arch": m["arch"],
-                        "seed": seed if isinstance(seed, int) and not isinstance(seed, bool) else 0,
-                        "frames": frames if isinstance(frames, int) and not isinstance(frames, bool) else None,
-                        "metrics": m})
+        entries.append(
+            {
+                "run": str(run_dir),
+                "arch": m["arch"],
+                "seed": seed if isinstance(seed, int) and not isinstance(seed, bool) else 0,
+                "frames": frames if isinstance(frames, int) and not isinstance(frames, bool) else None,
+                "metrics": m,
+            }
+        )
     _labels(entries)
     _warn_on_mixed_settings(entries)
-    archs = sorted({e["arch"] for e in entries},
-                   key=lambda a: (ARCH_ORDER.index(a) if a in ARCH_ORDER else len(ARCH_ORDER), a))
+    archs = sorted(
+        {e["arch"] for e in entries}, key=lambda a: (ARCH_ORDER.index(a) if a in ARCH_ORDER else len(ARCH_ORDER), a)
+    )
     modes = [m for m in EVAL_MODES if any(m in e["metrics"]["modes"] for e in entries)]
 
     # Table 8.1: one block per architecture (mean over its runs), and per run.
@@ -181,10 +200,15 @@ def compare_runs(cfg) -> dict:
     spreads = {a: _std_block(arch_tables[a]) for a in archs}
     by_quantity = lambda r: [q for q, _ in QUANTITIES].index(r["quantity"])  # noqa: E731 (a stable sort)
     t81_rows = sorted((row for a in archs for row in table_rows(blocks[a], ARCH_LABELS.get(a, a))), key=by_quantity)
-    t81_spread_rows = sorted(({**row, "runs": len(arch_tables[a])} for a in archs
-                              for row in table_rows(spreads[a], ARCH_LABELS.get(a, a))), key=by_quantity)
-    t81_run_rows = [{"run": e["label"], **row} for e in entries
-                    for row in table_rows(e["metrics"]["table_8_1"], ARCH_LABELS.get(e["arch"], e["arch"]))]
+    t81_spread_rows = sorted(
+        ({**row, "runs": len(arch_tables[a])} for a in archs for row in table_rows(spreads[a], ARCH_LABELS.get(a, a))),
+        key=by_quantity,
+    )
+    t81_run_rows = [
+        {"run": e["label"], **row}
+        for e in entries
+        for row in table_rows(e["metrics"]["table_8_1"], ARCH_LABELS.get(e["arch"], e["arch"]))
+    ]
 
     # Success per mode.
     success_rows = []
@@ -193,31 +217,42 @@ def compare_runs(cfg) -> dict:
             values = e["metrics"]["modes"].get(mode)
             if values is None:
                 continue
-            success_rows.append({"run": e["label"], "arch": e["arch"], "mode": mode,
-                                 **{k: values.get(k) for k in SUCCESS_METRICS}})
+            success_rows.append(
+                {"run": e["label"], "arch": e["arch"], "mode": mode, **{k: values.get(k) for k in SUCCESS_METRICS}}
+            )
     arch_rows = []
     for a in archs:
         for mode in modes:
             rows = [r for r in success_rows if r["arch"] == a and r["mode"] == mode]
             if rows:
-                arch_rows.append({"arch": a, "mode": mode, "runs": len(rows),
-                                  **{k: _mean_or_none([r[k] for r in rows]) for k in SUCCESS_METRICS}})
+                arch_rows.append(
+                    {
+                        "arch": a,
+                        "mode": mode,
+                        "runs": len(rows),
+                        **{k: _mean_or_none([r[k] for r in rows]) for k in SUCCESS_METRICS},
+                    }
+                )
 
     # Figures.
     curves = {e["label"]: read_curves(run_folder.metrics_file(e["run"])) for e in entries}
     if cfg.curves == "band":
-        curve_args = dict(groups={a: [e["label"] for e in entries if e["arch"] == a] for a in archs},
-                          colors={a: ARCH_COLORS.get(a) for a in archs})
+        curve_args = dict(
+            groups={a: [e["label"] for e in entries if e["arch"] == a] for a in archs},
+            colors={a: ARCH_COLORS.get(a) for a in archs},
+        )
         curve_title = "Fig 8.2: mean episode length and reward vs env steps, per architecture"
     else:
         seeds = sorted({e["seed"] for e in entries})
-        curve_args = dict(colors={e["label"]: ARCH_COLORS.get(e["arch"]) for e in entries},
-                          styles={e["label"]: plots.SEED_STYLES[seeds.index(e["seed"]) % len(plots.SEED_STYLES)]
-                                  for e in entries})
+        curve_args = dict(
+            colors={e["label"]: ARCH_COLORS.get(e["arch"]) for e in entries},
+            styles={e["label"]: plots.SEED_STYLES[seeds.index(e["seed"]) % len(plots.SEED_STYLES)] for e in entries},
+        )
         curve_title = "Fig 8.2: mean episode length and reward vs env steps, every run"
     paths_png = {
         "learning_curves": plots.plot_learning_curves(
-            curves, out / "learning_curves.png", window=cfg.smoothing_window, title=curve_title, **curve_args),
+            curves, out / "learning_curves.png", window=cfg.smoothing_window, title=curve_title, **curve_args
+        ),
         "success": _plot_success(arch_rows, archs, modes, out / "success.png"),
     }
 
@@ -226,30 +261,53 @@ def compare_runs(cfg) -> dict:
     write_csv(out / "table8_1_runs.csv", t81_run_rows)
     write_csv(out / "success.csv", success_rows)
     write_csv(out / "success_by_arch.csv", arch_rows)
-    run_rows = [{"run": e["label"], "arch": e["arch"], "seed": e["seed"], "frames": e["frames"],
-                 "episodes": e["metrics"]["settings"].get("episodes"),
-                 "eval seed": e["metrics"]["settings"].get("seed"),
-                 "max_steps": e["metrics"]["settings"].get("max_steps"), "folder": e["run"]}
-                for e in entries]
+    run_rows = [
+        {
+            "run": e["label"],
+            "arch": e["arch"],
+            "seed": e["seed"],
+            "frames": e["frames"],
+            "episodes": e["metrics"]["settings"].get("episodes"),
+            "eval seed": e["metrics"]["settings"].get("seed"),
+            "max_steps": e["metrics"]["settings"].get("max_steps"),
+            "folder": e["run"],
+        }
+        for e in entries
+    ]
     sections = [
         ("Runs", report.table(run_rows, left=("run", "arch", "folder"))),
-        ("Table 8.1: leg joint torques and speeds during forward walking",
-         '<p class="note">Per architecture: the mean ± std over its runs of each run\'s maximum '
-         "(table8_1.csv, table8_1_spread.csv; per run: table8_1_runs.csv), and in grey the "
-         "thesis's own values.</p>"
-         + report.table81({ARCH_LABELS.get(a, a): blocks[a] for a in archs},
-                          spreads={ARCH_LABELS.get(a, a): spreads[a] for a in archs},
-                          runs={ARCH_LABELS.get(a, a): len(arch_tables[a]) for a in archs})),
-        ("Fig 8.2: learning curves", report.figure(
-            paths_png["learning_curves"], out,
-            ("Per architecture: the mean over its runs, with a band of ± one std; colour by architecture."
-             if cfg.curves == "band" else "Every run: colour by architecture, line style by seed.")
-            + (f" Moving average over {cfg.smoothing_window} updates." if cfg.smoothing_window > 1 else ""))),
-        ("Success per walking mode",
-         report.figure(paths_png["success"], out, "Mean over runs of each architecture.")
-         + "<h3>Per architecture</h3>"
-         + report.table(arch_rows, left=("arch", "mode"))
-         + "<h3>Per run</h3>" + report.table(success_rows, left=("run", "arch", "mode"))),
+        (
+            "Table 8.1: leg joint torques and speeds during forward walking",
+            '<p class="note">Per architecture: the mean ± std over its runs of each run\'s maximum '
+            "(table8_1.csv, table8_1_spread.csv; per run: table8_1_runs.csv), and in grey the "
+            "thesis's own values.</p>"
+            + report.table81(
+                {ARCH_LABELS.get(a, a): blocks[a] for a in archs},
+                spreads={ARCH_LABELS.get(a, a): spreads[a] for a in archs},
+                runs={ARCH_LABELS.get(a, a): len(arch_tables[a]) for a in archs},
+            ),
+        ),
+        (
+            "Fig 8.2: learning curves",
+            report.figure(
+                paths_png["learning_curves"],
+                out,
+                (
+                    "Per architecture: the mean over its runs, with a band of ± one std; colour by architecture."
+                    if cfg.curves == "band"
+                    else "Every run: colour by architecture, line style by seed."
+                )
+                + (f" Moving average over {cfg.smoothing_window} updates." if cfg.smoothing_window > 1 else ""),
+            ),
+        ),
+        (
+            "Success per walking mode",
+            report.figure(paths_png["success"], out, "Mean over runs of each architecture.")
+            + "<h3>Per architecture</h3>"
+            + report.table(arch_rows, left=("arch", "mode"))
+            + "<h3>Per run</h3>"
+            + report.table(success_rows, left=("run", "arch", "mode")),
+        ),
     ]
     sections.append(("Figs 8.3 and 8.4 per run", _per_run_figures(entries, out)))
     report.write(out / "compare.html", report.page("footsteps: comparison of runs", sections))
@@ -281,14 +339,20 @@ def _per_run_figures(entries: list[dict], out: Path) -> str:
     for e in entries:
         eval_dir = run_folder.eval_dir(e["run"])
         figs = []
-        for k, caption in (("fig8_3a_foot_speeds", "foot speeds"), ("fig8_3b_foot_forces", "foot contact forces"),
-                           ("fig8_4_foot_phases", "foot phases")):
+        for k, caption in (
+            ("fig8_3a_foot_speeds", "foot speeds"),
+            ("fig8_3b_foot_forces", "foot contact forces"),
+            ("fig8_4_foot_phases", "foot phases"),
+        ):
             rel = e["metrics"].get("plots", {}).get(k)
             if rel is None:
                 continue
             try:
-                p = confined_path(e["run"], os.path.join(run_folder.EVAL_DIR, rel) if isinstance(rel, str) else rel,
-                                  f"{eval_dir / 'metrics.json'} plots.{k}")
+                p = confined_path(
+                    e["run"],
+                    os.path.join(run_folder.EVAL_DIR, rel) if isinstance(rel, str) else rel,
+                    f"{eval_dir / 'metrics.json'} plots.{k}",
+                )
             except UnsafeFileError as err:
                 log.warning("left out of the report: %s", err)
                 continue
@@ -299,8 +363,10 @@ def _per_run_figures(entries: list[dict], out: Path) -> str:
                 continue
             figs.append((p, caption))
         if figs:
-            parts.append(f"<h3>{report.esc(e['label'])}</h3>"
-                         + "".join(report.figure(p, out, f"{e['label']}: {c}.") for p, c in figs))
+            parts.append(
+                f"<h3>{report.esc(e['label'])}</h3>"
+                + "".join(report.figure(p, out, f"{e['label']}: {c}.") for p, c in figs)
+            )
     return "".join(parts) or '<p class="note">(no per-run figures found in the runs\' eval folders)</p>'
 
 
@@ -318,8 +384,10 @@ def _plot_success(arch_rows: list[dict], archs: list[str], modes: list[str], pat
     fig, axes = plt.subplots(1, 2, figsize=(max(8, 1.6 * len(modes) + 4), 4.2))
     width = 0.8 / max(len(archs), 1)
     x = np.arange(len(modes))
-    for ax, key, title, ylabel in ((axes[0], "plan_fraction", "fraction of the plan completed", "fraction of the plan"),
-                                   (axes[1], "fall_rate", "fall rate", "fraction of episodes")):
+    for ax, key, title, ylabel in (
+        (axes[0], "plan_fraction", "fraction of the plan completed", "fraction of the plan"),
+        (axes[1], "fall_rate", "fall rate", "fraction of episodes"),
+    ):
         for k, arch in enumerate(archs):
             values = []
             for mode in modes:

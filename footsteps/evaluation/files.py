@@ -43,6 +43,7 @@ def write_csv(path: str | Path, rows: list[dict]) -> Path:
         writer = csv.DictWriter(f, columns)
         writer.writerow({c: spreadsheet_safe(c) for c in columns})
         for row in rows:
-            writer.writerow({c: "" if clean(row.get(c)) is None else spreadsheet_safe(clean(row.get(c)))
-                             for c in columns})
+            writer.writerow(
+                {c: "" if clean(row.get(c)) is None else spreadsheet_safe(clean(row.get(c))) for c in columns}
+            )
     return path

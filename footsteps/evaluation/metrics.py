@@ -92,8 +92,9 @@ def mode_metrics(traces: list[EpisodeTrace]) -> dict[str, float | None]:
         # per step over all steps of the mode, so long episodes weigh as they should
         "reward": float(np.concatenate([t.reward for t in traces]).mean()),
         "episode_reward": mean("episode_reward"),
-        **gait_symmetry([t.foot_contact for t in traces], [t.initial_contact for t in traces],
-                        [t.foot_xy for t in traces]),
+        **gait_symmetry(
+            [t.foot_contact for t in traces], [t.initial_contact for t in traces], [t.foot_xy for t in traces]
+        ),
     }
     for name in traces[0].reward_terms:
         out[f"reward_terms/{name}"] = float(np.concatenate([t.reward_terms[name] for t in traces]).mean())

@@ -71,9 +71,15 @@ def _roll_out_modes(cfg, run: LoadedRun, modes: list[str], out: Path):
                 if path is not None:
                     videos[mode] = path
         per_mode[mode] = m = mode_metrics(traces[mode])
-        log.info("  %-8s plan %.2f  falls %.2f  length %.1f  reward %.3f  (%.1f s)", mode,
-                 m["plan_fraction"], m["fall_rate"], m["episode_length"], m["reward"],
-                 time.perf_counter() - t0)
+        log.info(
+            "  %-8s plan %.2f  falls %.2f  length %.1f  reward %.3f  (%.1f s)",
+            mode,
+            m["plan_fraction"],
+            m["fall_rate"],
+            m["episode_length"],
+            m["reward"],
+            time.perf_counter() - t0,
+        )
     bar.close()
     return traces, per_mode, videos, facts, joints, video_message
 
@@ -95,8 +101,15 @@ def evaluate_run(cfg) -> dict:
     out = Path(cfg.out_dir).expanduser() if cfg.out_dir else default_out_dir(run)
     out.mkdir(parents=True, exist_ok=True)
     analysis_mode = cfg.analysis_mode if cfg.analysis_mode in modes else modes[0]
-    log.info("evaluating %s (arch=%s, %d frames): modes %s, %d episode(s) each -> %s",
-             run.run_dir, run.arch, run.frames, ",".join(modes), cfg.episodes, out)
+    log.info(
+        "evaluating %s (arch=%s, %d frames): modes %s, %d episode(s) each -> %s",
+        run.run_dir,
+        run.arch,
+        run.frames,
+        ",".join(modes),
+        cfg.episodes,
+        out,
+    )
 
     traces, per_mode, videos, facts, joints, video_message = _roll_out_modes(cfg, run, modes, out)
     if cfg.video and video_message:
@@ -120,22 +133,34 @@ def evaluate_run(cfg) -> dict:
     label = f"{run.arch} ({run.name})"
     paths = {
         "fig8_2_learning_curves": plots.plot_learning_curves(
-            {label: read_curves(run.files.metrics_csv)}, plot_dir / PLOT_FILES["fig8_2_learning_curves"],
-            title=f"Fig 8.2: training curves of {run.name} (arch={run.arch})"),
+            {label: read_curves(run.files.metrics_csv)},
+            plot_dir / PLOT_FILES["fig8_2_learning_curves"],
+            title=f"Fig 8.2: training curves of {run.name} (arch={run.arch})",
+        ),
         "fig8_3a_foot_speeds": plots.plot_foot_speeds(shown, plot_dir / PLOT_FILES["fig8_3a_foot_speeds"]),
         "fig8_3b_foot_forces": plots.plot_foot_forces(shown, plot_dir / PLOT_FILES["fig8_3b_foot_forces"]),
         "fig8_4_foot_phases": plots.plot_phase_timeline(shown, segments, plot_dir / PLOT_FILES["fig8_4_foot_phases"]),
-        "mode_success": plots.plot_mode_summary(per_mode, plot_dir / PLOT_FILES["mode_success"],
-                                                title=f"success per walking mode (arch={run.arch})"),
-        "footstep_paths": plots.plot_footstep_paths({m: t[0] for m, t in traces.items()},
-                                                    plot_dir / PLOT_FILES["footstep_paths"]),
+        "mode_success": plots.plot_mode_summary(
+            per_mode, plot_dir / PLOT_FILES["mode_success"], title=f"success per walking mode (arch={run.arch})"
+        ),
+        "footstep_paths": plots.plot_footstep_paths(
+            {m: t[0] for m, t in traces.items()}, plot_dir / PLOT_FILES["footstep_paths"]
+        ),
     }
 
     mode_rows = [{"mode": m, **values} for m, values in per_mode.items()]
     episode_rows = [episode_metrics(t) for m in modes for t in traces[m]]
     t81_rows = table_rows(table, ARCH_LABELS.get(run.arch, run.arch))
-    phase_rows = [{"phase": s.phase, "name": PHASE_NAMES[s.phase], "start_step": s.start + 1,
-                   "end_step": s.end, "steps": s.length} for s in segments]
+    phase_rows = [
+        {
+            "phase": s.phase,
+            "name": PHASE_NAMES[s.phase],
+            "start_step": s.start + 1,
+            "end_step": s.end,
+            "steps": s.length,
+        }
+        for s in segments
+    ]
     write_csv(out / "metrics.csv", mode_rows)
     write_csv(out / "episodes.csv", episode_rows)
     write_csv(out / "table8_1.csv", t81_rows)
@@ -148,9 +173,13 @@ def evaluate_run(cfg) -> dict:
         "train_seed": run.seed,
         "frames": run.frames,
         "settings": {
-            "modes": modes, "episodes": cfg.episodes, "seed": cfg.seed,
-            "num_envs": facts.get("num_envs"), "max_steps": facts.get("max_steps"),
-            "control_timestep": facts.get("control_timestep"), "analysis_mode": analysis_mode,
+            "modes": modes,
+            "episodes": cfg.episodes,
+            "seed": cfg.seed,
+            "num_envs": facts.get("num_envs"),
+            "max_steps": facts.get("max_steps"),
+            "control_timestep": facts.get("control_timestep"),
+            "analysis_mode": analysis_mode,
             "plan_length": facts.get("plan_length"),
         },
         "metric_descriptions": {k: {"unit": u, "description": d} for k, (u, d) in METRICS.items()},
@@ -175,8 +204,7 @@ def evaluate_run(cfg) -> dict:
         try:
             result["wandb"] = log_evaluation(run, out, result, paths, tables, videos, mode=cfg.wandb_mode)
         except Exception as err:  # the evaluation itself is complete and written
-            log.error("wandb logging failed (%s: %s); the local outputs are complete",
-                      type(err).__name__, err)
+            log.error("wandb logging failed (%s: %s); the local outputs are complete", type(err).__name__, err)
             result["wandb"] = {"error": f"{type(err).__name__}: {err}"}
         write_json(out / EVAL_METRICS_FILE, result)
     result["out_dir"] = str(out)
@@ -184,8 +212,9 @@ def evaluate_run(cfg) -> dict:
     return result
 
 
-def _write_report(out: Path, run: LoadedRun, result: dict, paths: dict, videos: dict,
-                  mode_rows: list[dict], segments) -> Path:
+def _write_report(
+    out: Path, run: LoadedRun, result: dict, paths: dict, videos: dict, mode_rows: list[dict], segments
+) -> Path:
     s = result["settings"]
     info = [
         {"key": "run", "value": str(run.run_dir)},
@@ -202,25 +231,40 @@ def _write_report(out: Path, run: LoadedRun, result: dict, paths: dict, videos: 
     fractions = ", ".join(f"{k} {v:.2f}" for k, v in gait["phase_fractions"].items())
     sections = [
         ("Run", report.table(info, ["key", "value"], left=("key", "value"))),
-        ("Metrics per walking mode",
-         '<p class="note">Deterministic policy (the Gaussian mean). plan_fraction: footsteps '
-         "reached / plan length; touchdown_distance [m]: foot to the nearer of targets T1, T2 at "
-         "contact onset (n/a: no touchdowns); fall_rate: terminated episodes; reward_terms/*: unweighted per-step means.</p>"
-         + report.table(mode_rows, metric_cols, left=("mode",))
-         + report.figure(paths["mode_success"], out, "Plan completed and fall rate per mode.")
-         + report.figure(paths["footstep_paths"], out, "Top view of the first episode of each mode.")),
-        (f"Table 8.1: leg joint torques and speeds ({result['table_8_1']['mode']} walking)",
-         report.table81({ARCH_LABELS.get(run.arch, run.arch): result["table_8_1"]})),
-        ("Fig 8.2: training curves",
-         report.figure(paths["fig8_2_learning_curves"], out,
-                       "Mean episode length (left) and mean episode reward (right) vs env steps, from metrics.csv.")),
-        (f"Fig 8.3: foot speeds and contact forces ({gait['mode']}, episode {gait['episode']}, {gait['length']} steps)",
-         report.figure(paths["fig8_3a_foot_speeds"], out, "(a) Foot speeds vs env steps.")
-         + report.figure(paths["fig8_3b_foot_forces"], out, "(b) Foot contact forces vs env steps.")),
-        ("Fig 8.4: foot phases",
-         f"<p>Sequence: {sequence}</p><p class=\"note\">Fractions of steps: {report.esc(fractions)}; "
-         f"{len(segments)} segments.</p>"
-         + report.figure(paths["fig8_4_foot_phases"], out, "Foot phases from the feet's contact states.")),
+        (
+            "Metrics per walking mode",
+            '<p class="note">Deterministic policy (the Gaussian mean). plan_fraction: footsteps '
+            "reached / plan length; touchdown_distance [m]: foot to the nearer of targets T1, T2 at "
+            "contact onset (n/a: no touchdowns); fall_rate: terminated episodes; "
+            "reward_terms/*: unweighted per-step means.</p>"
+            + report.table(mode_rows, metric_cols, left=("mode",))
+            + report.figure(paths["mode_success"], out, "Plan completed and fall rate per mode.")
+            + report.figure(paths["footstep_paths"], out, "Top view of the first episode of each mode."),
+        ),
+        (
+            f"Table 8.1: leg joint torques and speeds ({result['table_8_1']['mode']} walking)",
+            report.table81({ARCH_LABELS.get(run.arch, run.arch): result["table_8_1"]}),
+        ),
+        (
+            "Fig 8.2: training curves",
+            report.figure(
+                paths["fig8_2_learning_curves"],
+                out,
+                "Mean episode length (left) and mean episode reward (right) vs env steps, from metrics.csv.",
+            ),
+        ),
+        (
+            f"Fig 8.3: foot speeds and contact forces ({gait['mode']}, episode {gait['episode']}, "
+            f"{gait['length']} steps)",
+            report.figure(paths["fig8_3a_foot_speeds"], out, "(a) Foot speeds vs env steps.")
+            + report.figure(paths["fig8_3b_foot_forces"], out, "(b) Foot contact forces vs env steps."),
+        ),
+        (
+            "Fig 8.4: foot phases",
+            f'<p>Sequence: {sequence}</p><p class="note">Fractions of steps: {report.esc(fractions)}; '
+            f"{len(segments)} segments.</p>"
+            + report.figure(paths["fig8_4_foot_phases"], out, "Foot phases from the feet's contact states."),
+        ),
     ]
     if videos:
         sections.append(("Videos", "".join(report.video(p, out, f"{m}: first episode") for m, p in videos.items())))

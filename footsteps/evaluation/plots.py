@@ -66,10 +66,15 @@ def mean_band(curves: list[tuple[np.ndarray, np.ndarray]], window: int):
     return grid, stack.mean(axis=0), stack.std(axis=0), len(curves)
 
 
-def plot_learning_curves(runs: dict[str, dict], path, colors: dict[str, str] | None = None,
-                         window: int = 1, title: str | None = None,
-                         groups: dict[str, list[str]] | None = None,
-                         styles: dict[str, object] | None = None) -> Path:
+def plot_learning_curves(
+    runs: dict[str, dict],
+    path,
+    colors: dict[str, str] | None = None,
+    window: int = 1,
+    title: str | None = None,
+    groups: dict[str, list[str]] | None = None,
+    styles: dict[str, object] | None = None,
+) -> Path:
     """Fig 8.2: mean episode length (left) and mean episode reward (right) vs env steps.
 
     runs: {label: read_curves(...)}, each smoothed by a trailing moving average of `window`
@@ -90,7 +95,7 @@ def plot_learning_curves(runs: dict[str, dict], path, colors: dict[str, str] | N
                 steps, mean, std, n = band
                 color = colors.get(group)
                 name = f"{group}: mean ± std over {n} runs" if n > 1 else f"{group} (1 run)"
-                line, = ax.plot(steps, mean, "-" if len(steps) > 1 else "o", color=color, lw=1.6, label=name)
+                (line,) = ax.plot(steps, mean, "-" if len(steps) > 1 else "o", color=color, lw=1.6, label=name)
                 ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.2, lw=0)
                 drawn += 1
         else:
@@ -99,8 +104,15 @@ def plot_learning_curves(runs: dict[str, dict], path, colors: dict[str, str] | N
                 if len(steps) == 0:
                     continue
                 style = (styles or {}).get(label, "-") if len(steps) > 1 else "o"
-                ax.plot(steps, smooth(values, window), linestyle=style if len(steps) > 1 else "none",
-                        marker=None if len(steps) > 1 else "o", label=label, color=colors.get(label), lw=1.4)
+                ax.plot(
+                    steps,
+                    smooth(values, window),
+                    linestyle=style if len(steps) > 1 else "none",
+                    marker=None if len(steps) > 1 else "o",
+                    label=label,
+                    color=colors.get(label),
+                    lw=1.4,
+                )
                 drawn += 1
         if not drawn:
             _empty(ax, f"no {column} logged")
@@ -149,19 +161,20 @@ def plot_phase_timeline(trace, segments: list[PhaseSegment], path, title: str | 
         # step t (1-based) covers [t - 0.5, t + 0.5): segments are 0-based step rows
         ax_phase.broken_barh([(seg.start + 0.5, seg.length)], (0, 1), color=PHASE_COLORS[seg.phase])
         if seg.length >= max(2, trace.length // 40):
-            ax_phase.text(seg.start + 0.5 + seg.length / 2, 0.5, seg.phase, ha="center", va="center",
-                          fontsize=7, color="white")
+            ax_phase.text(
+                seg.start + 0.5 + seg.length / 2, 0.5, seg.phase, ha="center", va="center", fontsize=7, color="white"
+            )
     handles = [plt.Rectangle((0, 0), 1, 1, color=PHASE_COLORS[p]) for p in PHASES]
-    ax_phase.legend(handles, PHASE_LEGEND, fontsize=7, ncol=4,
-                    loc="upper center", bbox_to_anchor=(0.5, 1.45), frameon=False)
+    ax_phase.legend(
+        handles, PHASE_LEGEND, fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, 1.45), frameon=False
+    )
     ax_phase.set_yticks([])
     ax_phase.set_ylabel("phase", fontsize=8)
     ax_phase.set_ylim(0, 1)
     steps = np.arange(1, trace.length + 1)
     for k in range(2):  # left above right; the tick labels name the foot, so no legend
         offset = 1.5 * (1 - k)
-        ax_contact.step(steps, trace.foot_contact[:, k].astype(float) + offset, where="mid",
-                        color=FOOT_COLORS[k])
+        ax_contact.step(steps, trace.foot_contact[:, k].astype(float) + offset, where="mid", color=FOOT_COLORS[k])
     ax_contact.set_yticks([0, 1, 1.5, 2.5], ["right off", "right on", "left off", "left on"], fontsize=7)
     for tick, k in zip(ax_contact.get_yticklabels(), (1, 1, 0, 0)):
         tick.set_color(FOOT_COLORS[k])
@@ -178,8 +191,15 @@ def label_bars(ax, bars, values) -> None:
     for bar, value in zip(bars, values):
         if value is None or not np.isfinite(value):
             continue
-        ax.annotate(f"{value:.2f}", (bar.get_x() + bar.get_width() / 2, value), xytext=(0, 2),
-                    textcoords="offset points", ha="center", va="bottom", fontsize=7)
+        ax.annotate(
+            f"{value:.2f}",
+            (bar.get_x() + bar.get_width() / 2, value),
+            xytext=(0, 2),
+            textcoords="offset points",
+            ha="center",
+            va="bottom",
+            fontsize=7,
+        )
 
 
 def plot_mode_summary(metrics: dict[str, dict], path, title: str | None = None) -> Path:
@@ -208,16 +228,14 @@ def plot_footstep_paths(traces_by_mode: dict[str, object], path, title: str | No
     cols = min(3, len(modes))
     rows = int(np.ceil(len(modes) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4 * rows + 0.6), squeeze=False)
-    for ax in axes.ravel()[len(modes):]:
+    for ax in axes.ravel()[len(modes) :]:
         ax.axis("off")
     for ax, mode in zip(axes.ravel(), modes):
         trace = traces_by_mode[mode]
         plan = trace.plan_xy
         reached = min(int(trace.footsteps_reached), len(plan))  # footsteps are reached in plan order
-        ax.plot(plan[:reached, 0], plan[:reached, 1], "s", color="tab:green", ms=7, alpha=0.8,
-                label="target reached")
-        ax.plot(plan[reached:, 0], plan[reached:, 1], "s", mfc="none", color="0.45", ms=7,
-                label="target missed")
+        ax.plot(plan[:reached, 0], plan[:reached, 1], "s", color="tab:green", ms=7, alpha=0.8, label="target reached")
+        ax.plot(plan[reached:, 0], plan[reached:, 1], "s", mfc="none", color="0.45", ms=7, label="target missed")
         onsets = touchdowns(trace.foot_contact, trace.initial_contact)
         for k in range(2):
             xy = trace.foot_xy[:, k]

@@ -31,8 +31,19 @@ tr.ref td { color: #777; font-style: italic; background: #fafafa; }
 """
 
 # Columns that hold counts: shown as integers (a mean over runs keeps its decimals).
-COUNT_COLUMNS = {"runs", "seed", "eval seed", "frames", "episodes", "max_steps", "num_envs", "steps",
-                 "start_step", "end_step", "segments"}
+COUNT_COLUMNS = {
+    "runs",
+    "seed",
+    "eval seed",
+    "frames",
+    "episodes",
+    "max_steps",
+    "num_envs",
+    "steps",
+    "start_step",
+    "end_step",
+    "segments",
+}
 
 
 def esc(value) -> str:
@@ -53,8 +64,7 @@ def fmt(value, digits: int = 3) -> str:
     return esc(value)
 
 
-def table(rows: list[dict], columns: list[str] | None = None, left: tuple[str, ...] = (),
-          digits: int = 3) -> str:
+def table(rows: list[dict], columns: list[str] | None = None, left: tuple[str, ...] = (), digits: int = 3) -> str:
     """An HTML table of dict rows; columns named in `left` are left-aligned text, counts
     (COUNT_COLUMNS) whole numbers."""
     if not rows:
@@ -64,7 +74,8 @@ def table(rows: list[dict], columns: list[str] | None = None, left: tuple[str, .
     body = []
     for row in rows:
         cells = "".join(
-            f'<td class="{"l" if c in left else ""}">{fmt(_count(row.get(c)) if c in COUNT_COLUMNS else row.get(c), digits)}</td>'
+            f'<td class="{"l" if c in left else ""}">'
+            f"{fmt(_count(row.get(c)) if c in COUNT_COLUMNS else row.get(c), digits)}</td>"
             for c in columns
         )
         body.append(f"<tr>{cells}</tr>")
@@ -78,8 +89,13 @@ def _count(value):
     return value
 
 
-def table81(blocks: dict[str, dict], digits: int = 2, spreads: dict[str, dict] | None = None,
-            runs: dict[str, int] | None = None, thesis: bool = True) -> str:
+def table81(
+    blocks: dict[str, dict],
+    digits: int = 2,
+    spreads: dict[str, dict] | None = None,
+    runs: dict[str, int] | None = None,
+    thesis: bool = True,
+) -> str:
     """Thesis Table 8.1 layout: per quantity, one row per (low-level policy, leg).
 
     `spreads` ({name: block}): the std over runs, shown as mean ± std ("n runs" from `runs`);
@@ -90,9 +106,7 @@ def table81(blocks: dict[str, dict], digits: int = 2, spreads: dict[str, dict] |
     cols = [label for label, _ in TABLE_JOINTS]
     parts = []
     for quantity, title in QUANTITIES:
-        head = '<th class="l">Low-level policy</th><th class="l">Leg</th>' + "".join(
-            f"<th>{esc(c)}</th>" for c in cols
-        )
+        head = '<th class="l">Low-level policy</th><th class="l">Leg</th>' + "".join(f"<th>{esc(c)}</th>" for c in cols)
         rows = []
         for name, block in blocks.items():
             spread = (spreads or {}).get(name)
@@ -102,7 +116,8 @@ def table81(blocks: dict[str, dict], digits: int = 2, spreads: dict[str, dict] |
                 first = f'<td class="l" rowspan="{len(LEGS)}">{esc(label)}</td>' if k == 0 else ""
                 vals = "".join(
                     f"<td>{fmt(block[quantity][leg][c], digits)}"
-                    + (f" ± {fmt(spread[quantity][leg][c], digits)}" if spread else "") + "</td>"
+                    + (f" ± {fmt(spread[quantity][leg][c], digits)}" if spread else "")
+                    + "</td>"
                     for c in cols
                 )
                 rows.append(f'<tr>{first}<td class="l">{leg}</td>{vals}</tr>')
@@ -112,8 +127,7 @@ def table81(blocks: dict[str, dict], digits: int = 2, spreads: dict[str, dict] |
                 vals = "".join(f"<td>{fmt(reference[quantity][leg][c], digits)}</td>" for c in cols)
                 rows.append(f'<tr class="ref">{first}<td class="l">{leg}</td>{vals}</tr>')
         parts.append(
-            f"<h3>{esc(title)}</h3><table><thead><tr>{head}</tr></thead>"
-            f"<tbody>{''.join(rows)}</tbody></table>"
+            f"<h3>{esc(title)}</h3><table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
         )
     return "".join(parts)
 

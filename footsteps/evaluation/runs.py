@@ -71,8 +71,10 @@ def refuse_interpolations(config: dict, source: str | Path) -> None:
         elif isinstance(value, (list, tuple)):
             stack += [(f"{prefix}[{i}]", v) for i, v in enumerate(value)]
         elif isinstance(value, str) and "${" in value:
-            raise RunError(f"{source}: {prefix}={value[:80]!r} is an interpolation; a saved footsteps "
-                           "config is resolved and holds none, so this file was altered: refusing it")
+            raise RunError(
+                f"{source}: {prefix}={value[:80]!r} is an interpolation; a saved footsteps "
+                "config is resolved and holds none, so this file was altered: refusing it"
+            )
 
 
 def config_from_dict(config: dict, source: str | Path):
@@ -88,9 +90,7 @@ def config_from_dict(config: dict, source: str | Path):
     try:
         return build(upgrade_saved_config(config))
     except OmegaConfBaseException as err:
-        raise RunError(
-            f"{source}: the saved config does not fit this version of footsteps' Config: {err}"
-        ) from err
+        raise RunError(f"{source}: the saved config does not fit this version of footsteps' Config: {err}") from err
     except (TypeError, ValueError) as err:
         raise RunError(f"{source}: the saved config is not valid: {err}") from err
 

@@ -73,9 +73,7 @@ class CompareConfig:
     # (mean episode length) episodes.
     smoothing_window: int = 1
     # How runs without an evaluation are evaluated (written to <run>/eval as usual).
-    evaluate: EvaluateConfig = field(
-        default_factory=lambda: EvaluateConfig(run="", video=False, wandb=False)
-    )
+    evaluate: EvaluateConfig = field(default_factory=lambda: EvaluateConfig(run="", video=False, wandb=False))
 
 
 def register_configs() -> None:

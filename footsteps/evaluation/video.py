@@ -34,14 +34,16 @@ class VideoUnavailable(RuntimeError):
 def render_options(cfg) -> dict:
     """FootstepEnv.render() options of an evaluation VideoConfig (footsteps.evaluation.schema)."""
     return {
-        "width": int(cfg.width), "height": int(cfg.height),
+        "width": int(cfg.width),
+        "height": int(cfg.height),
         **{f.name: getattr(cfg.camera, f.name) for f in dataclasses.fields(cfg.camera)},
-        "shadows": bool(cfg.shadows), "reflections": bool(cfg.reflections),
+        "shadows": bool(cfg.shadows),
+        "reflections": bool(cfg.reflections),
     }
 
 
 def overlay_text(output, step: int) -> str:
-    """"<plan mode>  step <t>  footsteps <reached>/<plan length>" of env 0 in a reset or step output."""
+    """ "<plan mode>  step <t>  footsteps <reached>/<plan length>" of env 0 in a reset or step output."""
     from footsteps.task.planner import PLAN_MODES
 
     task = output.get("task")
@@ -76,8 +78,15 @@ class Mp4Sink:
 
         frames = np.asarray(video[0].permute(0, 2, 3, 1))  # [1, T, C, H, W] -> [T, H, W, C]
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        imageio.mimwrite(self.path, list(frames), fps=self.fps, codec="libx264", macro_block_size=2,
-                         quality=7, ffmpeg_log_level="error")
+        imageio.mimwrite(
+            self.path,
+            list(frames),
+            fps=self.fps,
+            codec="libx264",
+            macro_block_size=2,
+            quality=7,
+            ffmpeg_log_level="error",
+        )
         self.written = self.path
 
 
@@ -111,8 +120,7 @@ class EpisodeVideo:
         self.pixels = PixelRenderTransform(**self.options)
         env.append_transform(self.pixels)
         _ = env.observation_spec  # the spec probe (a reset) happens now, not mid-rollout
-        self.recorder = VideoRecorder(None, tag="video", skip=1, max_frames=self.max_frames,
-                                      make_grid=False)
+        self.recorder = VideoRecorder(None, tag="video", skip=1, max_frames=self.max_frames, make_grid=False)
         return True
 
     def _check(self, env) -> None:

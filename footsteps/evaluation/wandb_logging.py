@@ -35,14 +35,29 @@ def open_run(run, out_dir: Path, mode: str | None = None):
     logger = run.config.logger
     out_dir.mkdir(parents=True, exist_ok=True)
     config = {"run": str(run.run_dir), "train_run_id": run.wandb_run_id, "arch": run.arch, **run.config_dict}
-    return wandb.init(project=logger.project, entity=logger.entity, group=wandb_group(logger, run.name),
-                      job_type="eval", name=f"eval-{run.name}", dir=str(out_dir), config=config, mode=mode,
-                      reinit="finish_previous", settings=wandb.Settings(quiet=True, console="off"))
+    return wandb.init(
+        project=logger.project,
+        entity=logger.entity,
+        group=wandb_group(logger, run.name),
+        job_type="eval",
+        name=f"eval-{run.name}",
+        dir=str(out_dir),
+        config=config,
+        mode=mode,
+        reinit="finish_previous",
+        settings=wandb.Settings(quiet=True, console="off"),
+    )
 
 
-def log_evaluation(run, out_dir: Path, metrics: dict, plots: dict[str, Path],
-                   tables: dict[str, list[dict]], videos: dict[str, Path],
-                   mode: str | None = None) -> dict:
+def log_evaluation(
+    run,
+    out_dir: Path,
+    metrics: dict,
+    plots: dict[str, Path],
+    tables: dict[str, list[dict]],
+    videos: dict[str, Path],
+    mode: str | None = None,
+) -> dict:
     """Log everything in one wandb.log call; returns {"id", "dir", "mode"} of the wandb run."""
     import wandb
 

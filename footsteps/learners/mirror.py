@@ -63,14 +63,16 @@ class SignedPermutation:
         return np.asarray(x)[..., self.index] * self.sign + self._offset()
 
     @classmethod
-    def concat(cls, parts: list["SignedPermutation"]) -> "SignedPermutation":
+    def concat(cls, parts: list[SignedPermutation]) -> SignedPermutation:
         offsets = np.cumsum([0] + [len(p) for p in parts])
-        return cls(np.concatenate([p.index + o for p, o in zip(parts, offsets)]),
-                   np.concatenate([p.sign for p in parts]),
-                   np.concatenate([p._offset() for p in parts]))
+        return cls(
+            np.concatenate([p.index + o for p, o in zip(parts, offsets)]),
+            np.concatenate([p.sign for p in parts]),
+            np.concatenate([p._offset() for p in parts]),
+        )
 
     @classmethod
-    def identity(cls, n: int) -> "SignedPermutation":
+    def identity(cls, n: int) -> SignedPermutation:
         return cls(np.arange(n), np.ones(n))
 
 
@@ -83,7 +85,7 @@ def lr_partner(names: list[str], prefix: str = "") -> list[int]:
     where = {n: i for i, n in enumerate(names)}
     partner = []
     for name in names:
-        rest = name[len(prefix):] if name.startswith(prefix) else None
+        rest = name[len(prefix) :] if name.startswith(prefix) else None
         swapped = None
         if rest and rest[0] in "lr":
             swapped = prefix + {"l": "r", "r": "l"}[rest[0]] + rest[1:]
@@ -131,7 +133,7 @@ class MirrorMaps:
 
     def _vector_map(self, frames: list[tuple[str, int, int]], pseudo: bool, what: str) -> SignedPermutation:
         """Vectors [3 per frame] in frames i, mirrored into their partners p: R_p^T M0 R_i."""
-        index, sign = [], []
+        index = []
         for slot, (kind, i, p) in enumerate(frames):
             q = self._frame(kind, p).T @ self.reflection @ self._frame(kind, i)
             idx, sgn = _as_signed_permutation(-q if pseudo else q, what)
@@ -196,7 +198,8 @@ class MirrorMaps:
             bodies = list(hm.end_effector_bodies) + ([hm.head_body] if key == "appendages_pos" else [])
             # Vectors expressed in the root frame, so every slot uses the root's reflection.
             root_ip, root_sg = _as_signed_permutation(
-                self._frame("body", root).T @ self.reflection @ self._frame("body", root), key)
+                self._frame("body", root).T @ self.reflection @ self._frame("body", root), key
+            )
             index, sign = [], []
             where = {b: s for s, b in enumerate(bodies)}
             for b in bodies:
@@ -209,14 +212,18 @@ class MirrorMaps:
         if key == "orientation":
             # R' = M_w R M_root: entry (i, j) -> M_w[i] * M_root[j] with axes permuted.
             r_index, r_sign = _as_signed_permutation(
-                self._frame("body", root).T @ self.reflection @ self._frame("body", root), key)
+                self._frame("body", root).T @ self.reflection @ self._frame("body", root), key
+            )
             w_index, w_sign = _as_signed_permutation(WORLD_MIRROR, key)
             index = np.array([3 * w_index[i] + r_index[j] for i in range(3) for j in range(3)])
             sign = np.array([w_sign[i] * r_sign[j] for i in range(3) for j in range(3)])
             return SignedPermutation(index, sign)
         if key in ("sensors_gyro", "sensors_velocimeter", "sensors_accelerometer"):
-            adr = {"sensors_gyro": hm.gyro_adr, "sensors_velocimeter": hm.velocimeter_adr,
-                   "sensors_accelerometer": hm.accelerometer_adr}[key]
+            adr = {
+                "sensors_gyro": hm.gyro_adr,
+                "sensors_velocimeter": hm.velocimeter_adr,
+                "sensors_accelerometer": hm.accelerometer_adr,
+            }[key]
             site = sensor_site(adr[0])
             return self._vector_map([("site", site, site_partner[site])], key == "sensors_gyro", key)
         if key == "sensors_torque":

@@ -12,8 +12,7 @@ one place, the WeightedRewardSum transform (footsteps.envs.transforms).
 
 import functools
 import inspect
-from collections.abc import Mapping
-from typing import Callable
+from collections.abc import Callable, Mapping
 
 import torch
 from tensordict import TensorDict
@@ -25,8 +24,7 @@ _ENTRY_KEYS = {"weight", "params"}
 
 def _term_params(term: Callable) -> set[str]:
     """Names of the keyword-only tuning parameters of a reward term."""
-    return {p.name for p in inspect.signature(term).parameters.values()
-            if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    return {p.name for p in inspect.signature(term).parameters.values() if p.kind is inspect.Parameter.KEYWORD_ONLY}
 
 
 def _check_entry(name: str, entry: object) -> None:
@@ -34,17 +32,16 @@ def _check_entry(name: str, entry: object) -> None:
     if name not in REWARD_TERMS:
         raise ValueError(f"unknown reward term {name!r}; valid terms are {sorted(REWARD_TERMS)}")
     if not isinstance(entry, Mapping) or "weight" not in entry:
-        raise ValueError(f"reward term {name!r}: expected a mapping with a 'weight' "
-                         f"(and optional 'params'), got {entry!r}")
+        raise ValueError(
+            f"reward term {name!r}: expected a mapping with a 'weight' (and optional 'params'), got {entry!r}"
+        )
     extra = sorted(set(entry) - _ENTRY_KEYS)
     if extra:
-        raise ValueError(f"reward term {name!r}: unknown keys {extra}; "
-                         f"valid keys are {sorted(_ENTRY_KEYS)}")
+        raise ValueError(f"reward term {name!r}: unknown keys {extra}; valid keys are {sorted(_ENTRY_KEYS)}")
     valid = _term_params(REWARD_TERMS[name])
     unknown = sorted(set(entry.get("params") or {}) - valid)
     if unknown:
-        raise ValueError(f"reward term {name!r}: unknown params {unknown}; "
-                         f"valid params are {sorted(valid)}")
+        raise ValueError(f"reward term {name!r}: unknown params {unknown}; valid params are {sorted(valid)}")
 
 
 class RewardTermSet:
@@ -58,12 +55,12 @@ class RewardTermSet:
         # off today would otherwise surface only when someone switches it on.
         for name, entry in terms_cfg.items():
             _check_entry(name, entry)
-        active = {name: entry for name, entry in terms_cfg.items()
-                  if float(entry["weight"]) != 0.0}
+        active = {name: entry for name, entry in terms_cfg.items() if float(entry["weight"]) != 0.0}
         if not active:
             raise ValueError("reward config has no term with a non-zero weight")
-        self._terms = {name: functools.partial(REWARD_TERMS[name], **(entry.get("params") or {}))
-                       for name, entry in active.items()}
+        self._terms = {
+            name: functools.partial(REWARD_TERMS[name], **(entry.get("params") or {})) for name, entry in active.items()
+        }
 
     @property
     def names(self) -> tuple[str, ...]:

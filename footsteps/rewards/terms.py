@@ -23,15 +23,15 @@ State keys read here (float32, world frame, SI units):
 """
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import torch
 from tensordict import TensorDict
 
 from footsteps.geometry import yaw_quat
 
-def _phase_score(magnitude: torch.Tensor, limit: float | torch.Tensor,
-                 indicator: torch.Tensor) -> torch.Tensor:
+
+def _phase_score(magnitude: torch.Tensor, limit: float | torch.Tensor, indicator: torch.Tensor) -> torch.Tensor:
     """Mean over both feet of tan(pi/4 * I * n), with n = magnitude mapped onto [-1, 1].
 
     The magnitude saturates at ``limit`` (n = +1) and zero maps to n = -1. With I = +1 the foot
@@ -59,8 +59,14 @@ def spd(state: TensorDict, *, max_speed: float = 0.2) -> torch.Tensor:
     return _phase_score(state["foot_speed"], max_speed, state["spd_indicator"])
 
 
-def step(state: TensorDict, *, hit_weight: float = 0.8, hit_scale: float = 0.25,
-         target_radius: float = 0.2, progress_scale: float = 2.0) -> torch.Tensor:
+def step(
+    state: TensorDict,
+    *,
+    hit_weight: float = 0.8,
+    hit_scale: float = 0.25,
+    target_radius: float = 0.2,
+    progress_scale: float = 2.0,
+) -> torch.Tensor:
     """Placing a foot on the current target T1 (hit) and moving the root along the plan (progress).
 
     hit = exp(-d / hit_scale) while the nearer foot is within ``target_radius`` of T1, else 0.
@@ -72,9 +78,11 @@ def step(state: TensorDict, *, hit_weight: float = 0.8, hit_scale: float = 0.25,
     target_1, target_2 = state["target_1"], state["target_2"]
     foot_to_target = state["foot_pos"] - target_1[:, None, :3]
     nearest_foot_dist = torch.linalg.vector_norm(foot_to_target, dim=-1).amin(dim=-1)
-    hit = torch.where(nearest_foot_dist < target_radius,
-                      torch.exp(-nearest_foot_dist / hit_scale),
-                      torch.zeros_like(nearest_foot_dist))
+    hit = torch.where(
+        nearest_foot_dist < target_radius,
+        torch.exp(-nearest_foot_dist / hit_scale),
+        torch.zeros_like(nearest_foot_dist),
+    )
 
     midpoint = 0.5 * (target_1[:, :2] + target_2[:, :2])
     root_dist = torch.linalg.vector_norm(state["root_pos"][:, :2] - midpoint, dim=-1)
@@ -93,8 +101,7 @@ def orient(state: TensorDict, *, scale: float = 10.0) -> torch.Tensor:
     return torch.exp(-scale * (1.0 - alignment.square()))
 
 
-def height(state: TensorDict, *, goal: float, scale: float = 40.0,
-           deadzone: float = 0.02) -> torch.Tensor:
+def height(state: TensorDict, *, goal: float, scale: float = 40.0, deadzone: float = 0.02) -> torch.Tensor:
     """Root height above the lowest foot contact staying near ``goal`` (m).
 
     The env sets ``goal`` to the stand pose's root height unless the config gives one

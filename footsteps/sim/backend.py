@@ -39,6 +39,10 @@ def make_physics_batch(hm: HumanoidModel, cfg, device: str | torch.device):
         return WarpPhysicsBatch(hm, cfg.num_envs, device)
     from footsteps.sim.batch import PhysicsBatch
 
-    return PhysicsBatch(hm, cfg.num_envs, cfg.num_threads or None,
-                        self_collision_min_tree_distance=min_distance,
-                        foot_forces=getattr(cfg, "foot_force", "touch") == "contact")
+    return PhysicsBatch(
+        hm,
+        cfg.num_envs,
+        cfg.num_threads or None,
+        self_collision_min_tree_distance=min_distance,
+        foot_forces=getattr(cfg, "foot_force", "touch") == "contact",
+    )

@@ -29,11 +29,14 @@ import torch
 from footsteps.sim.model import HumanoidModel, tree_distance
 from footsteps.sim.observations import SimArrays
 
-_BAD_WARNINGS = np.array([
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-], dtype=np.int64)
+_BAD_WARNINGS = np.array(
+    [
+        mujoco.mjtWarning.mjWARN_BADQACC,
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+    ],
+    dtype=np.int64,
+)
 
 
 def ctrl_only_sets_act_dot(model: mujoco.MjModel) -> bool:
@@ -89,8 +92,14 @@ def self_collision_pairs(hm: HumanoidModel, min_tree_distance: int = 1) -> np.nd
 
 
 class PhysicsBatch:
-    def __init__(self, hm: HumanoidModel, num_envs: int, num_threads: int | None = None,
-                 self_collision_min_tree_distance: int = 1, foot_forces: bool = False):
+    def __init__(
+        self,
+        hm: HumanoidModel,
+        num_envs: int,
+        num_threads: int | None = None,
+        self_collision_min_tree_distance: int = 1,
+        foot_forces: bool = False,
+    ):
         self.hm = hm
         self.model = hm.model
         self.datas = [mujoco.MjData(hm.model) for _ in range(num_envs)]

@@ -170,9 +170,7 @@ def _index(physics, walker, arena, substeps, box_half) -> HumanoidModel:
         for name in names:
             foot_geom_side[np.isin(model.geom_bodyid, [body(name)])] = side
     touch_by_name = {s.name: s for s in sensors.touch}
-    foot_touch = [
-        [touch_by_name[f"sensor_touch_{p}{part}"] for part in ("foot", "toes")] for p in "lr"
-    ]
+    foot_touch = [[touch_by_name[f"sensor_touch_{p}{part}"] for part in ("foot", "toes")] for p in "lr"]
     box_bodies = [model.body(f"stair_box_{i}").id for i in range(len(box_half))]
     marker_bodies = [model.body(f"target_marker_{i}").id for i in range(len(MARKER_RGBA))]
     ground_geom = np.isin(model.geom_bodyid, box_bodies)
@@ -213,6 +211,7 @@ def _index(physics, walker, arena, substeps, box_half) -> HumanoidModel:
 
 def tree_distance(model: mujoco.MjModel, body_a: int, body_b: int) -> int:
     """Edges between two bodies in the kinematic tree (1: parent and child, 2: adjacent but one)."""
+
     def ancestors(b):
         chain = [b]
         while b != 0:

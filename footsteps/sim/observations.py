@@ -32,13 +32,19 @@ class SimArrays:
     actuator_force: np.ndarray  # [N, nu]
 
     @classmethod
-    def empty(cls, hm: HumanoidModel, n: int) -> "SimArrays":
+    def empty(cls, hm: HumanoidModel, n: int) -> SimArrays:
         m = hm.model
         z = lambda *shape: np.zeros((n, *shape))  # noqa: E731
         return cls(
-            qpos=z(m.nq), qvel=z(m.nv), act=z(m.na), sensordata=z(m.nsensordata),
-            xpos=z(m.nbody, 3), xmat=z(m.nbody, 9), cvel=z(m.nbody, 6),
-            subtree_com=z(m.nbody, 3), actuator_force=z(m.nu),
+            qpos=z(m.nq),
+            qvel=z(m.nv),
+            act=z(m.na),
+            sensordata=z(m.nsensordata),
+            xpos=z(m.nbody, 3),
+            xmat=z(m.nbody, 9),
+            cvel=z(m.nbody, 6),
+            subtree_com=z(m.nbody, 3),
+            actuator_force=z(m.nu),
         )
 
     def gather(self, i: int, data) -> None:
@@ -58,17 +64,25 @@ class ModelIndex:
     tensors on `device`, so that indexing a tensor there needs no host copy per step."""
 
     ARRAYS = (
-        "joint_qpos_adr", "joint_dof_adr", "act_adr", "end_effector_adr", "gyro_adr",
-        "velocimeter_adr", "accelerometer_adr", "torque_adr", "touch_adr", "foot_bodies",
-        "foot_touch_adr", "appendage_bodies",
+        "joint_qpos_adr",
+        "joint_dof_adr",
+        "act_adr",
+        "end_effector_adr",
+        "gyro_adr",
+        "velocimeter_adr",
+        "accelerometer_adr",
+        "torque_adr",
+        "touch_adr",
+        "foot_bodies",
+        "foot_touch_adr",
+        "appendage_bodies",
     )
 
     def __init__(self, hm: HumanoidModel, device=None):
         self.root_body, self.head_body = hm.root_body, hm.head_body
         self.touch_threshold, self.torque_scale = hm.touch_threshold, hm.torque_scale
         for name in self.ARRAYS:
-            value = (np.append(hm.end_effector_bodies, hm.head_body) if name == "appendage_bodies"
-                     else getattr(hm, name))
+            value = np.append(hm.end_effector_bodies, hm.head_body) if name == "appendage_bodies" else getattr(hm, name)
             if device is not None:
                 import torch
 
@@ -76,7 +90,7 @@ class ModelIndex:
             setattr(self, name, value)
 
     @classmethod
-    def for_arrays(cls, hm: HumanoidModel, s: SimArrays) -> "ModelIndex":
+    def for_arrays(cls, hm: HumanoidModel, s: SimArrays) -> ModelIndex:
         return cls(hm, None if namespace(s.qpos) is np else s.qpos.device)
 
 

@@ -49,7 +49,7 @@ def load_stand_pose(hm: HumanoidModel, source: str = "auto") -> StandPose:
             if source == "mocap":
                 raise RuntimeError(
                     f"env.stand_pose=mocap needs clip {STAND_CLIP} of dm_control's CMU 2020 mocap "
-                    f"file and h5py ({err}). Run `python -c \"from dm_control.locomotion.mocap "
+                    f'file and h5py ({err}). Run `python -c "from dm_control.locomotion.mocap '
                     "import cmu_mocap_data; cmu_mocap_data.get_path_for_cmu('2020')\"` online "
                     "once, or use env.stand_pose=solved."
                 ) from err
@@ -114,7 +114,8 @@ def _solved(hm: HumanoidModel) -> StandPose:
         low, high = model.jnt_range[joint_ids].T
         foot_geoms = np.flatnonzero(np.isin(model.geom_bodyid, [body(side + "foot"), body(side + "toes")]))
 
-        def residual(x):
+        # bound per side: least_squares calls it within this iteration only
+        def residual(x, adr=adr, side=side, foot_geoms=foot_geoms, lateral=lateral):
             data.qpos[:] = qpos
             data.qpos[adr] = x
             mujoco.mj_kinematics(model, data)
@@ -123,13 +124,15 @@ def _solved(hm: HumanoidModel) -> StandPose:
             sole = np.array([_lowest_point(model, data, [g]) for g in foot_geoms])
             arm = hand - shoulder
             arm_goal = np.array([0.0, 0.1 * lateral, -1.0]) * np.linalg.norm(arm) / np.sqrt(1.01)
-            return np.concatenate([
-                3 * (foot[:2] - [hip[0], FOOT_LATERAL * lateral]),  # foot under the hip
-                5 * (sole - sole.mean()),  # sole flat
-                [2 * (toes[1] - foot[1])],  # toes straight ahead
-                2 * (arm - arm_goal),  # arm hanging
-                0.03 * x,  # otherwise stay near zero
-            ])
+            return np.concatenate(
+                [
+                    3 * (foot[:2] - [hip[0], FOOT_LATERAL * lateral]),  # foot under the hip
+                    5 * (sole - sole.mean()),  # sole flat
+                    [2 * (toes[1] - foot[1])],  # toes straight ahead
+                    2 * (arm - arm_goal),  # arm hanging
+                    0.03 * x,  # otherwise stay near zero
+                ]
+            )
 
         x0 = np.clip(0.0, low + 1e-6, high - 1e-6)
         qpos[adr] = least_squares(residual, x0, bounds=(low, high)).x

@@ -81,8 +81,10 @@ class WarpPhysicsBatch:
         self._wp, self._mjw = wp, mjw
         wp.init()
         log.info(
-            "MuJoCo Warp: %d worlds on %s; its first run compiles the kernels (minutes on 2 cores), "
-            "cached in %s", num_envs, device, wp.config.kernel_cache_dir,
+            "MuJoCo Warp: %d worlds on %s; its first run compiles the kernels (minutes on 2 cores), cached in %s",
+            num_envs,
+            device,
+            wp.config.kernel_cache_dir,
         )
         self.hm = hm
         self.device = warp_device(wp, device)
@@ -126,14 +128,25 @@ class WarpPhysicsBatch:
         d, n, to = self.data, self._num_envs, self._wp.to_torch
         c = d.contact
         return {
-            "qpos": to(d.qpos), "qvel": to(d.qvel), "qacc": to(d.qacc), "act": to(d.act),
-            "ctrl": to(d.ctrl), "sensordata": to(d.sensordata), "xpos": to(d.xpos),
-            "xmat": to(d.xmat).reshape(n, -1, 9), "cvel": to(d.cvel),
-            "subtree_com": to(d.subtree_com), "actuator_force": to(d.actuator_force),
-            "mocap_pos": to(d.mocap_pos), "mocap_quat": to(d.mocap_quat),
+            "qpos": to(d.qpos),
+            "qvel": to(d.qvel),
+            "qacc": to(d.qacc),
+            "act": to(d.act),
+            "ctrl": to(d.ctrl),
+            "sensordata": to(d.sensordata),
+            "xpos": to(d.xpos),
+            "xmat": to(d.xmat).reshape(n, -1, 9),
+            "cvel": to(d.cvel),
+            "subtree_com": to(d.subtree_com),
+            "actuator_force": to(d.actuator_force),
+            "mocap_pos": to(d.mocap_pos),
+            "mocap_quat": to(d.mocap_quat),
             "xfrc_applied": to(d.xfrc_applied),
-            "nacon": to(d.nacon), "nefc": to(d.nefc), "contact_geom": to(c.geom),
-            "contact_pos": to(c.pos), "contact_world": to(c.worldid),
+            "nacon": to(d.nacon),
+            "nefc": to(d.nefc),
+            "contact_geom": to(c.geom),
+            "contact_pos": to(c.pos),
+            "contact_world": to(c.worldid),
         }
 
     @property
@@ -232,14 +245,17 @@ class WarpPhysicsBatch:
         count, capacity = int(t["nacon"][0]), t["contact_world"].shape[0]
         if count > capacity:
             log.warning(
-                "MuJoCo Warp found %d contacts, room for %d: the rest were dropped "
-                "(raise contacts_per_world)", count, capacity,
+                "MuJoCo Warp found %d contacts, room for %d: the rest were dropped (raise contacts_per_world)",
+                count,
+                capacity,
             )
             self._overflow_logged = True
         elif int(t["nefc"].max()) > self._constraints_per_world:
             log.warning(
                 "a MuJoCo Warp world has %d constraint rows, room for %d: the rest were dropped "
-                "(raise constraints_per_world)", int(t["nefc"].max()), self._constraints_per_world,
+                "(raise constraints_per_world)",
+                int(t["nefc"].max()),
+                self._constraints_per_world,
             )
             self._overflow_logged = True
 
@@ -261,9 +277,11 @@ class WarpPhysicsBatch:
             mjw.reset_data(self.model, self.data, reset=wp.from_torch(mask))
             t["qpos"][rows] = f32("qpos")
             if any(s.qvel is not None for s in states):
-                t["qvel"][rows] = torch.as_tensor(np.stack([
-                    np.zeros(self.hm.model.nv) if s.qvel is None else s.qvel for s in states
-                ]), dtype=torch.float32, device=dev)
+                t["qvel"][rows] = torch.as_tensor(
+                    np.stack([np.zeros(self.hm.model.nv) if s.qvel is None else s.qvel for s in states]),
+                    dtype=torch.float32,
+                    device=dev,
+                )
             t["act"][rows] = f32("act")
             t["ctrl"][rows] = f32("act")
             t["mocap_pos"][rows] = f32("mocap_pos")

@@ -16,9 +16,21 @@ from footsteps.task.planner import (
 from footsteps.task.targets import TargetConfig, advance_targets, current_targets, seconds_to_steps
 
 __all__ = [
-    "LEFT", "RIGHT", "MODES", "PLAN_MODES",
-    "FootstepPlan", "PlannerConfig", "max_boxes", "sample_mode", "sample_plan",
-    "TargetConfig", "advance_targets", "current_targets", "seconds_to_steps",
-    "PhaseClock", "PhaseConfig", "period_steps",
+    "LEFT",
+    "RIGHT",
+    "MODES",
+    "PLAN_MODES",
+    "FootstepPlan",
+    "PlannerConfig",
+    "max_boxes",
+    "sample_mode",
+    "sample_plan",
+    "TargetConfig",
+    "advance_targets",
+    "current_targets",
+    "seconds_to_steps",
+    "PhaseClock",
+    "PhaseConfig",
+    "period_steps",
     "StairsCurriculum",
 ]

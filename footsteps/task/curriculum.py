@@ -62,10 +62,8 @@ class ModeCurriculum:
     stages: list[ModeStage] = field(default_factory=list)
 
     def __post_init__(self):
-        from footsteps.task.planner import PlannerConfig
-
         from footsteps.section_checks import mode_curriculum_problems, raise_problems
-        from footsteps.task.planner import MODES
+        from footsteps.task.planner import MODES, PlannerConfig
 
         stages = [s if isinstance(s, ModeStage) else ModeStage(**s) for s in self.stages]
         raise_problems(mode_curriculum_problems({"stages": stages}, MODES))

@@ -44,8 +44,7 @@ class EpisodeStarts:
         # The planner of each mode-curriculum stage, built once; the last is the planner's own
         # (stage index -1: before the first stage).
         self._stage_planners = [
-            dataclasses.replace(task.planner, mode_probs=stage.mode_probs)
-            for stage in task.mode_curriculum.stages
+            dataclasses.replace(task.planner, mode_probs=stage.mode_probs) for stage in task.mode_curriculum.stages
         ] + [task.planner]
 
     def sample(self, rng: np.random.Generator, curriculum_frames: float) -> EpisodeStart:
@@ -71,7 +70,8 @@ class EpisodeStarts:
         if rand.joint_velocity > 0:
             qvel = np.zeros(self.hm.model.nv)
             qvel[self.hm.joint_dof_adr] = rng.uniform(
-                -rand.joint_velocity, rand.joint_velocity, len(self.hm.joint_dof_adr))
+                -rand.joint_velocity, rand.joint_velocity, len(self.hm.joint_dof_adr)
+            )
 
         mocap_pos, mocap_quat = self.box_poses(plan, spawn_xy, spawn_yaw)
         state = InitialState(
@@ -82,8 +82,7 @@ class EpisodeStarts:
             qvel=qvel,
         )
         footsteps = place_in_world(plan.footsteps, spawn_xy, spawn_yaw)
-        return EpisodeStart(state, footsteps, int(phase), plan.mode, plan.start_height,
-                            float(spawn_yaw))
+        return EpisodeStart(state, footsteps, int(phase), plan.mode, plan.start_height, float(spawn_yaw))
 
     def pose_qpos(self, joints, root_xy, root_yaw: float, ground: float) -> np.ndarray:
         """qpos of the stand pose turned by root_yaw, at root_xy, standing on `ground`."""

@@ -35,7 +35,7 @@ class EpisodeState:
     prev_action_mean: object  # [N, 56] the policy's mean joint targets at the previous step
 
     @classmethod
-    def empty(cls, n: int, num_steps: int, nu: int, like=None) -> "EpisodeState":
+    def empty(cls, n: int, num_steps: int, nu: int, like=None) -> EpisodeState:
         """Zeros beside the array `like`: numpy (None, or a numpy array: float64), or torch
         tensors on like's device, floats in like's dtype (float32 for MuJoCo Warp)."""
         if like is None or isinstance(like, np.ndarray):
@@ -49,9 +49,19 @@ class EpisodeState:
             f = lambda *shape: torch.zeros((n, *shape), dtype=like.dtype, device=like.device)  # noqa: E731
             standing = torch.zeros(n, dtype=torch.bool, device=like.device)
         return cls(
-            footsteps=f(num_steps, 4), index=i(), dwell=i(), phase=i(), standing=standing,
-            mode=i(), step_count=i(), reached=i(), ground_z=f(), prev_action=f(nu), prev_torque=f(6),
-            spawn_yaw=f(), prev_action_mean=f(nu),
+            footsteps=f(num_steps, 4),
+            index=i(),
+            dwell=i(),
+            phase=i(),
+            standing=standing,
+            mode=i(),
+            step_count=i(),
+            reached=i(),
+            ground_z=f(),
+            prev_action=f(nu),
+            prev_torque=f(6),
+            spawn_yaw=f(),
+            prev_action_mean=f(nu),
         )
 
     def set_rows(self, name: str, ids: np.ndarray, values) -> None:

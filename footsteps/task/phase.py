@@ -56,8 +56,7 @@ def _interval_bounds(cfg: PhaseConfig, period: int) -> np.ndarray:
     return np.array([0.0, swing, period / 2, period / 2 + swing, period])
 
 
-def _indicator_table(interval_values: np.ndarray, bounds: np.ndarray, shrink: float,
-                     period: int) -> np.ndarray:
+def _indicator_table(interval_values: np.ndarray, bounds: np.ndarray, shrink: float, period: int) -> np.ndarray:
     """Smoothed piecewise-constant indicator sampled at phases 0..P-1.
 
     Each interval contributes two knots with its value, shrink * length inside its ends. The
@@ -81,15 +80,18 @@ class PhaseClock:
     """
 
     # Force indicator value per interval (right swing, double stance, left swing, double stance).
-    _FORCE_VALUES = {LEFT: np.array([1.0, 1.0, -1.0, 1.0]),
-                     RIGHT: np.array([-1.0, 1.0, 1.0, 1.0])}
+    _FORCE_VALUES = {LEFT: np.array([1.0, 1.0, -1.0, 1.0]), RIGHT: np.array([-1.0, 1.0, 1.0, 1.0])}
 
     def __init__(self, cfg: PhaseConfig, control_dt: float):
         self.period = period_steps(cfg, control_dt)
         self._bounds = _interval_bounds(cfg, self.period)
         self._grf_table = np.stack(
-            [_indicator_table(self._FORCE_VALUES[foot], self._bounds, cfg.shrink, self.period)
-             for foot in (LEFT, RIGHT)], axis=-1)
+            [
+                _indicator_table(self._FORCE_VALUES[foot], self._bounds, cfg.shrink, self.period)
+                for foot in (LEFT, RIGHT)
+            ],
+            axis=-1,
+        )
         self._swing_start = self._bounds[[2, 0]]  # left swing, right swing
         self._swing_end = self._bounds[[3, 1]]
         self._tensor_tables = {}
@@ -137,8 +139,7 @@ class PhaseClock:
         """The phase one control step later, wrapped to 0..P-1."""
         return (asarray(phi, namespace(phi)) + 1) % self.period
 
-    def initial_phase(self, rng: np.random.Generator, n: int,
-                      choices: tuple[float, ...] = (0.0, 0.5)) -> np.ndarray:
+    def initial_phase(self, rng: np.random.Generator, n: int, choices: tuple[float, ...] = (0.0, 0.5)) -> np.ndarray:
         """[n] integer phases, each a uniformly chosen fraction of the cycle (thesis Table 5.3).
 
         Phase 0 starts the right swing; half a cycle (floored) starts the left swing.

@@ -14,13 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from footsteps.geometry import wrap_angle
-
 LEFT, RIGHT = 0, 1
 MODES = ("standing", "forward", "backward", "lateral", "curved")
 # Concrete modes a plan can have; sample_plan also accepts these by name.
-PLAN_MODES = ("standing", "forward", "backward", "lateral_left", "lateral_right", "curved",
-              "stairs")
+PLAN_MODES = ("standing", "forward", "backward", "lateral_left", "lateral_right", "curved", "stairs")
 
 
 def _default_mode_probs() -> dict[str, float]:
@@ -109,8 +106,13 @@ def sample_mode(rng: np.random.Generator, cfg: PlannerConfig) -> str:
     return MODES[min(index, len(MODES) - 1)]
 
 
-def sample_plan(rng: np.random.Generator, cfg: PlannerConfig, stair_height: float = 0.0,
-                mode: str | None = None, first_foot: int | None = None) -> FootstepPlan:
+def sample_plan(
+    rng: np.random.Generator,
+    cfg: PlannerConfig,
+    stair_height: float = 0.0,
+    mode: str | None = None,
+    first_foot: int | None = None,
+) -> FootstepPlan:
     """Sample a plan of cfg.num_steps footsteps in the spawn frame.
 
     mode None draws from cfg.mode_probs; any of MODES or PLAN_MODES may be named. stair_height
@@ -159,8 +161,7 @@ def _side(foot: np.ndarray) -> np.ndarray:
     return np.where(foot == LEFT, 1.0, -1.0)
 
 
-def _layout(x: np.ndarray | float, y: np.ndarray | float,
-            yaw: np.ndarray | float = 0.0) -> np.ndarray:
+def _layout(x: np.ndarray | float, y: np.ndarray | float, yaw: np.ndarray | float = 0.0) -> np.ndarray:
     # Column writes broadcast the scalars: cheaper than broadcast_arrays + stack per reset.
     n = max(np.size(x), np.size(y), np.size(yaw))
     out = np.zeros((n, 4))
@@ -168,8 +169,7 @@ def _layout(x: np.ndarray | float, y: np.ndarray | float,
     return out
 
 
-def _footsteps(rng: np.random.Generator, cfg: PlannerConfig, mode: str,
-               foot: np.ndarray) -> np.ndarray:
+def _footsteps(rng: np.random.Generator, cfg: PlannerConfig, mode: str, foot: np.ndarray) -> np.ndarray:
     if mode == "curved":
         turn = rng.uniform(-cfg.curve_max_turn, cfg.curve_max_turn)
         return _curved_layout(cfg, foot, turn)
@@ -177,8 +177,12 @@ def _footsteps(rng: np.random.Generator, cfg: PlannerConfig, mode: str,
         return _lateral_layout(cfg, foot, direction=1.0)
     if mode == "lateral_right":
         return _lateral_layout(cfg, foot, direction=-1.0)
-    advance = {"standing": 0.0, "forward": cfg.step_length, "stairs": cfg.step_length,
-               "backward": -cfg.backward_step_length}[mode]
+    advance = {
+        "standing": 0.0,
+        "forward": cfg.step_length,
+        "stairs": cfg.step_length,
+        "backward": -cfg.backward_step_length,
+    }[mode]
     return _straight_layout(cfg, foot, advance)
 
 
@@ -215,8 +219,7 @@ def _curved_layout(cfg: PlannerConfig, foot: np.ndarray, turn: float) -> np.ndar
     return _layout(xy[:, 0], xy[:, 1], heading)
 
 
-def _stairs_plan(cfg: PlannerConfig, footsteps: np.ndarray, foot: np.ndarray,
-                 stair_height: float) -> FootstepPlan:
+def _stairs_plan(cfg: PlannerConfig, footsteps: np.ndarray, foot: np.ndarray, stair_height: float) -> FootstepPlan:
     """Lift a forward plan onto stairs: each footstep one tread of |stair_height| up or down.
 
     Every footstep above the floor gets a box (tread) centred under it on the centre line;
@@ -237,7 +240,6 @@ def _stairs_plan(cfg: PlannerConfig, footsteps: np.ndarray, foot: np.ndarray,
         centre_x[0] = (cfg.stair_tread - cfg.platform_length) / 2
     above_floor = footsteps[:, 2] > 0
     n_boxes = int(above_floor.sum())
-    boxes = np.stack([centre_x[above_floor], np.zeros(n_boxes), footsteps[above_floor, 2],
-                      np.zeros(n_boxes)], axis=-1)
+    boxes = np.stack([centre_x[above_floor], np.zeros(n_boxes), footsteps[above_floor, 2], np.zeros(n_boxes)], axis=-1)
     box_size = np.stack([depth[above_floor], np.full(n_boxes, cfg.stair_width)], axis=-1)
     return FootstepPlan("stairs", footsteps, foot, boxes, box_size, start_height)

@@ -48,16 +48,12 @@ def current_targets(footsteps_world, index):
     footsteps_world, index = asarray(footsteps_world, xp), asarray(index, xp)
     last = footsteps_world.shape[1] - 1
     index = index.clip(0, last)
-    if xp is np:
-        envs = np.arange(len(footsteps_world))
-    else:
-        envs = xp.arange(len(footsteps_world), device=index.device)
-    return (footsteps_world[envs, index],
-            footsteps_world[envs, (index + 1).clip(max=last)])
+    n = len(footsteps_world)
+    envs = np.arange(n) if xp is np else xp.arange(n, device=index.device)
+    return (footsteps_world[envs, index], footsteps_world[envs, (index + 1).clip(max=last)])
 
 
-def advance_targets(foot_pos, target_xyz, index, dwell, num_steps, radius: float,
-                    dwell_steps: int):
+def advance_targets(foot_pos, target_xyz, index, dwell, num_steps, radius: float, dwell_steps: int):
     """One control step of target bookkeeping; returns (new_index, new_dwell, reached), [N] each.
 
     foot_pos [N,2,3]: (left, right) foot positions; target_xyz [N,3]: T1 in the world (only

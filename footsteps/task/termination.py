@@ -22,7 +22,7 @@ null) and step_limit (max_steps).
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 TERMINATED, TRUNCATED = "terminated", "truncated"
 
@@ -75,22 +75,23 @@ class TerminationTerms:
     def __init__(self, params: dict[str, dict]):
         unknown = sorted(set(params) - set(TERMINATION_TERMS))
         if unknown:
-            raise ValueError(f"unknown termination terms {unknown}; valid terms are "
-                             f"{list(TERMINATION_TERMS)}")
+            raise ValueError(f"unknown termination terms {unknown}; valid terms are {list(TERMINATION_TERMS)}")
         self.params = {name: dict(p) for name, p in params.items()}
 
     @classmethod
-    def from_config(cls, cfg) -> "TerminationTerms":
+    def from_config(cls, cfg) -> TerminationTerms:
         """The terms of a TerminationConfig (footsteps.envs.config)."""
-        params = {"height": {"min_root_height": float(cfg.min_root_height)}, "diverged": {},
-                  "step_limit": {"max_steps": int(cfg.max_steps)}}
+        params = {
+            "height": {"min_root_height": float(cfg.min_root_height)},
+            "diverged": {},
+            "step_limit": {"max_steps": int(cfg.max_steps)},
+        }
         if cfg.self_collision:
             params["self_collision"] = {}
         max_tilt = getattr(cfg, "max_tilt", None)
         if max_tilt is not None:
             if not 0 < max_tilt <= math.pi:
-                raise ValueError(f"env.termination.max_tilt must be in (0, pi] rad or null "
-                                 f"(got {max_tilt})")
+                raise ValueError(f"env.termination.max_tilt must be in (0, pi] rad or null (got {max_tilt})")
             params["tilt"] = {"max_tilt": float(max_tilt)}
         return cls(params)
 

@@ -30,8 +30,14 @@ def make_decoder(d: DecoderConfig):
 
 def make_env(cfg: Config, seed: int | None = None, env_cfg=None) -> TransformedEnv:
     env = factory.make_env(
-        env_cfg or cfg.env, cfg.task, cfg.reward, decoder=make_decoder(cfg.decoder), seed=seed,
-        device=cfg.device, action_offset=cfg.arch.action_offset, action_scale=cfg.arch.action_scale,
+        env_cfg or cfg.env,
+        cfg.task,
+        cfg.reward,
+        decoder=make_decoder(cfg.decoder),
+        seed=seed,
+        device=cfg.device,
+        action_offset=cfg.arch.action_offset,
+        action_scale=cfg.arch.action_scale,
         action_map=cfg.arch.action_map,
     )
     env.append_transform(RewardSum(in_keys=["reward"], out_keys=["episode_reward"]))

@@ -20,9 +20,10 @@ import io
 import os
 import pickle
 import random
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 import torch
@@ -101,8 +102,12 @@ def load_checkpoint(path: str | Path, validate: bool = True) -> dict[str, Any]:
         name = refused_global(err)
         if name is None:
             raise _unreadable(path, err) from None
-        hint = (" (footsteps before checkpoint format 2 stored numpy RNG states; such a run "
-                "cannot be resumed safely: start it afresh)" if name.startswith("numpy") else "")
+        hint = (
+            " (footsteps before checkpoint format 2 stored numpy RNG states; such a run "
+            "cannot be resumed safely: start it afresh)"
+            if name.startswith("numpy")
+            else ""
+        )
         raise UnsafeFileError(
             f"{path}: refusing to load the checkpoint: it references {name}, which a footsteps "
             f"checkpoint never holds, so loading it could run code{hint}"
@@ -124,17 +129,20 @@ _FIX = "resume from an intact copy of the run, or start afresh (resume=false, or
 # The entries every Trainer writes: key -> (test, what it must be)
 _COMMON = {
     "arch": (lambda v: isinstance(v, str) and bool(v), "a non-empty string (arch.name)"),
-    "policy": (lambda v: isinstance(v, dict) and all(isinstance(k, str) and isinstance(t, torch.Tensor)
-                                                      for k, t in v.items()),
-               "a dict of tensors (the policy's state_dict)"),
+    "policy": (
+        lambda v: isinstance(v, dict) and all(isinstance(k, str) and isinstance(t, torch.Tensor) for k, t in v.items()),
+        "a dict of tensors (the policy's state_dict)",
+    ),
     "frames": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "an integer >= 0"),
     "updates": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "an integer >= 0"),
-    "rng": (lambda v: isinstance(v, dict) and {"torch", "numpy", "python"} <= set(v)
-            and isinstance(v["torch"], torch.Tensor),
-            "a dict of the torch, numpy and python random states"),
+    "rng": (
+        lambda v: (
+            isinstance(v, dict) and {"torch", "numpy", "python"} <= set(v) and isinstance(v["torch"], torch.Tensor)
+        ),
+        "a dict of the torch, numpy and python random states",
+    ),
     "env_rng": (lambda v: isinstance(v, (list, tuple, dict)), "a list of the env's random streams"),
-    "config": (lambda v: isinstance(v, dict) and isinstance(v.get("arch"), dict),
-               "a dict (the run's resolved config)"),
+    "config": (lambda v: isinstance(v, dict) and isinstance(v.get("arch"), dict), "a dict (the run's resolved config)"),
 }
 REQUIRED_KEYS = tuple(_COMMON)
 LEARNER_KEY = "learner"
@@ -152,8 +160,11 @@ def _entry_name(parts: tuple) -> str:
 def _non_finite(value: Any, parts: tuple = ()) -> tuple[tuple, torch.Tensor] | None:
     """The first tensor (its key path) holding NaN or inf anywhere inside `value`."""
     if isinstance(value, torch.Tensor):
-        if (value.is_floating_point() or value.is_complex()) and value.numel() and not bool(
-                torch.isfinite(value).all()):
+        if (
+            (value.is_floating_point() or value.is_complex())
+            and value.numel()
+            and not bool(torch.isfinite(value).all())
+        ):
             return parts, value
         return None
     if isinstance(value, dict):
@@ -177,18 +188,25 @@ def check_checkpoint_state(state: dict, path: str | Path) -> None:
         raise CheckpointError(
             f"{path} has no {', '.join(repr(k) for k in missing)} "
             f"entr{'ies' if len(missing) > 1 else 'y'}: it is not a complete footsteps training "
-            f"checkpoint (damaged, or written by something else); {_FIX}")
+            f"checkpoint (damaged, or written by something else); {_FIX}"
+        )
     for key, (ok, kind) in _COMMON.items():
         if not ok(state[key]):
-            raise CheckpointError(f"{path}: the checkpoint's {key!r} entry is {_show(state[key])}, but "
-                                  f"must be {kind}: the file is damaged; {_FIX}")
+            raise CheckpointError(
+                f"{path}: the checkpoint's {key!r} entry is {_show(state[key])}, but "
+                f"must be {kind}: the file is damaged; {_FIX}"
+            )
     if LEARNER_KEY in state and not isinstance(state[LEARNER_KEY], dict):
-        raise CheckpointError(f"{path}: the checkpoint's {LEARNER_KEY!r} entry is {_show(state[LEARNER_KEY])}, "
-                              f"but must be a dict of the learner's states: the file is damaged; {_FIX}")
+        raise CheckpointError(
+            f"{path}: the checkpoint's {LEARNER_KEY!r} entry is {_show(state[LEARNER_KEY])}, "
+            f"but must be a dict of the learner's states: the file is damaged; {_FIX}"
+        )
     config_arch = state["config"]["arch"].get("name")
     if config_arch is not None and config_arch != state["arch"]:
-        raise CheckpointError(f"{path}: the checkpoint says arch={state['arch']!r} but its own config says "
-                              f"arch={config_arch!r}: the file is damaged or was altered; {_FIX}")
+        raise CheckpointError(
+            f"{path}: the checkpoint says arch={state['arch']!r} but its own config says "
+            f"arch={config_arch!r}: the file is damaged or was altered; {_FIX}"
+        )
     found = _non_finite({k: v for k, v in state.items() if k != "config"})
     if found is not None:
         parts, tensor = found
@@ -196,7 +214,8 @@ def check_checkpoint_state(state: dict, path: str | Path) -> None:
         raise CheckpointError(
             f"{path}: {_entry_name(parts)} holds {bad} non-finite value{'s' * (bad > 1)} (NaN or inf) of "
             f"{tensor.numel()}: the checkpoint is damaged (saved after the run diverged, or altered), "
-            f"not a problem of the settings; {_FIX}")
+            f"not a problem of the settings; {_FIX}"
+        )
 
 
 def checkpoint_entry(state: dict, path: str | Path, *keys: str, kind: type | tuple | None = None) -> Any:
@@ -208,13 +227,16 @@ def checkpoint_entry(state: dict, path: str | Path, *keys: str, kind: type | tup
     for depth, key in enumerate(keys):
         if not isinstance(value, dict) or key not in value:
             raise CheckpointError(
-                f"{path} has no {_entry_name(keys[:depth + 1])} entry: it was written by another "
-                f"learner or version, or is damaged; {_FIX}")
+                f"{path} has no {_entry_name(keys[: depth + 1])} entry: it was written by another "
+                f"learner or version, or is damaged; {_FIX}"
+            )
         value = value[key]
     if kind is not None and not isinstance(value, kind):
         names = " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))
-        raise CheckpointError(f"{path}: the checkpoint's {_entry_name(keys)} entry is {_show(value)}, but "
-                              f"must be a {names}: the file is damaged; {_FIX}")
+        raise CheckpointError(
+            f"{path}: the checkpoint's {_entry_name(keys)} entry is {_show(value)}, but "
+            f"must be a {names}: the file is damaged; {_FIX}"
+        )
     return value
 
 
@@ -224,9 +246,11 @@ def _first_lines(err: BaseException, n: int = 3) -> str:
     return text if len(text) <= 600 else text[:597] + "..."
 
 
-_FIT = ("the checkpoint does not fit the networks this config builds (another arch, algo, "
-        "hidden_sizes or observation keys?): train in another run_dir, or pass resume=false to "
-        "start this run afresh")
+_FIT = (
+    "the checkpoint does not fit the networks this config builds (another arch, algo, "
+    "hidden_sizes or observation keys?): train in another run_dir, or pass resume=false to "
+    "start this run afresh"
+)
 
 
 @contextmanager
@@ -240,8 +264,9 @@ def checked_load(what: str, path: str | Path) -> Iterator[None]:
         raise
     except (KeyError, RuntimeError, ValueError, TypeError, IndexError, AttributeError) as err:
         detail = f"missing entry {err}" if isinstance(err, KeyError) else _first_lines(err)
-        raise CheckpointError(f"{path}: cannot load {what} from the checkpoint ({type(err).__name__}: "
-                              f"{detail}); {_FIT}") from None
+        raise CheckpointError(
+            f"{path}: cannot load {what} from the checkpoint ({type(err).__name__}: {detail}); {_FIT}"
+        ) from None
 
 
 def load_state_checked(target: Any, state: Any, what: str, path: str | Path) -> None:
@@ -250,20 +275,21 @@ def load_state_checked(target: Any, state: Any, what: str, path: str | Path) -> 
     whose shape does not fit, or a state of the wrong kind."""
     fix = _FIT
     if not isinstance(state, dict):
-        raise CheckpointError(f"{path}: {what} in the checkpoint is {_show(state)}, not a state dict: the "
-                              f"file is damaged; {_FIX}")
+        raise CheckpointError(
+            f"{path}: {what} in the checkpoint is {_show(state)}, not a state dict: the file is damaged; {_FIX}"
+        )
     with checked_load(what, path):
         target.load_state_dict(state)
     if isinstance(target, torch.optim.Optimizer):
         for group in target.param_groups:
             for param in group["params"]:
                 for name, value in target.state.get(param, {}).items():
-                    if (isinstance(value, torch.Tensor) and value.dim() > 0
-                            and value.shape != param.shape):
+                    if isinstance(value, torch.Tensor) and value.dim() > 0 and value.shape != param.shape:
                         raise CheckpointError(
                             f"{path}: cannot load {what} from the checkpoint: its {name!r} state has "
                             f"shape {tuple(value.shape)} for a parameter of shape {tuple(param.shape)}; "
-                            f"{fix}")
+                            f"{fix}"
+                        )
 
 
 def _unreadable(path: Path, err: Exception) -> CheckpointError:
@@ -282,8 +308,13 @@ def rng_state() -> dict[str, Any]:
     kind, keys, pos, has_gauss, cached = np.random.get_state()
     return {
         "torch": torch.get_rng_state(),
-        "numpy": {"kind": kind, "keys": keys.tolist(), "pos": int(pos),
-                  "has_gauss": int(has_gauss), "cached_gaussian": float(cached)},
+        "numpy": {
+            "kind": kind,
+            "keys": keys.tolist(),
+            "pos": int(pos),
+            "has_gauss": int(has_gauss),
+            "cached_gaussian": float(cached),
+        },
         "python": random.getstate(),
     }
 
@@ -291,8 +322,15 @@ def rng_state() -> dict[str, Any]:
 def set_rng_state(state: dict[str, Any]) -> None:
     torch.set_rng_state(state["torch"])
     np_state = state["numpy"]
-    np.random.set_state((np_state["kind"], np.asarray(np_state["keys"], dtype=np.uint32), np_state["pos"],
-                         np_state["has_gauss"], np_state["cached_gaussian"]))
+    np.random.set_state(
+        (
+            np_state["kind"],
+            np.asarray(np_state["keys"], dtype=np.uint32),
+            np_state["pos"],
+            np_state["has_gauss"],
+            np_state["cached_gaussian"],
+        )
+    )
     version, internal, gauss = state["python"]
     random.setstate((version, tuple(internal), gauss))
 

@@ -85,8 +85,7 @@ def worker_env_factories(cfg: Config, start_frames: int) -> list[EnvFactory]:
     # 0) split across the workers, so W workers do not start W x cores threads.
     threads = max(1, (cfg.env.num_threads or available_cores()) // workers)
     return [
-        EnvFactory(cfg, worker_seed(cfg.seed, w, start_frames), start_frames, workers, threads)
-        for w in range(workers)
+        EnvFactory(cfg, worker_seed(cfg.seed, w, start_frames), start_frames, workers, threads) for w in range(workers)
     ]
 
 
@@ -126,7 +125,9 @@ def make_collector(cfg: Config, env, actor, total_frames: int):
     validate(cfg)
     backend = cfg.collector.backend
     common = {
-        "frames_per_batch": cfg.algo.frames_per_batch, "total_frames": total_frames, "device": cfg.device,
+        "frames_per_batch": cfg.algo.frames_per_batch,
+        "total_frames": total_frames,
+        "device": cfg.device,
     }
     if backend == "direct":
         # The policy is stateless: no policy-side transforms for the collector to register.
@@ -137,7 +138,11 @@ def make_collector(cfg: Config, env, actor, total_frames: int):
     workers = cfg.collector.num_workers
     log.info(
         "collector=%s: %d %s workers x %d envs, %d frames per worker per batch",
-        cfg.collector.name, workers, backend, cfg.env.num_envs, cfg.algo.frames_per_batch // workers,
+        cfg.collector.name,
+        workers,
+        backend,
+        cfg.env.num_envs,
+        cfg.algo.frames_per_batch // workers,
     )
     if backend == "process":
         return Collector(

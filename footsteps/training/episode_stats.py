@@ -41,7 +41,7 @@ class EpisodeCounts:
     running_footsteps: float = math.nan
 
     @classmethod
-    def from_batch(cls, data: TensorDictBase) -> "EpisodeCounts":
+    def from_batch(cls, data: TensorDictBase) -> EpisodeCounts:
         """`data`: a collected batch [num_envs, T] in time order (or [T] for one env)."""
         nxt = data.get("next")
         done = nxt.get("done").squeeze(-1)
@@ -71,17 +71,21 @@ class EpisodeCounts:
             counts.running_footsteps = float(reached[:, -1][last_running].mean())
         return counts
 
-    def merge(self, later: "EpisodeCounts") -> "EpisodeCounts":
+    def merge(self, later: EpisodeCounts) -> EpisodeCounts:
         """This batch's counts followed by a later batch's (the running ones are the later's)."""
         causes = {k: self.causes.get(k, 0) + later.causes.get(k, 0) for k in {*self.causes, *later.causes}}
         return EpisodeCounts(
-            frames=self.frames + later.frames, ended=self.ended + later.ended,
+            frames=self.frames + later.frames,
+            ended=self.ended + later.ended,
             finished_steps=self.finished_steps + later.finished_steps,
-            terminated=self.terminated + later.terminated, truncated=self.truncated + later.truncated,
+            terminated=self.terminated + later.terminated,
+            truncated=self.truncated + later.truncated,
             footsteps=self.footsteps + later.footsteps,
             episode_reward=self.episode_reward + later.episode_reward,
-            reward=self.reward + later.reward, causes=causes,
-            running_length=later.running_length, running_footsteps=later.running_footsteps,
+            reward=self.reward + later.reward,
+            causes=causes,
+            running_length=later.running_length,
+            running_footsteps=later.running_footsteps,
         )
 
     def summary(self, max_steps: int) -> dict[str, float]:

@@ -81,8 +81,9 @@ def sanitize_status(raw: Any, path: Path | str = "the status file") -> dict | No
     if raw is None:
         return None
     if not isinstance(raw, dict):
-        log.warning("ignoring %s: it holds a %s, not a job status (an object); it is rewritten",
-                    path, type(raw).__name__)
+        log.warning(
+            "ignoring %s: it holds a %s, not a job status (an object); it is rewritten", path, type(raw).__name__
+        )
         return None
     status = dict(raw)
     if status.get("state") not in STATES:
@@ -167,9 +168,13 @@ def check_finished(cfg, run_dir: Path, status: dict) -> bool:
     config = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
     check_resume_config(with_current_defaults(upgrade_saved_config(state["config"])), config, str(path))
     if not is_complete(state["frames"], cfg.algo.total_frames, cfg.algo.frames_per_batch):
-        log.warning("%s says done at %s frames, but its checkpoint holds %d of algo.total_frames=%d: "
-                    "resuming", status_path(run_dir), status.get("frames"), state["frames"],
-                    cfg.algo.total_frames)
+        log.warning(
+            "%s says done at %s frames, but its checkpoint holds %d of algo.total_frames=%d: resuming",
+            status_path(run_dir),
+            status.get("frames"),
+            state["frames"],
+            cfg.algo.total_frames,
+        )
         return False
     return True
 
@@ -218,7 +223,8 @@ def apply_sweep_defaults(dcfg: DictConfig, hydra_cfg) -> None:
             dcfg.env.num_threads = budget
         log.info(
             "job thread budget: torch_threads=%d env.num_threads=%d",
-            dcfg.torch_threads, dcfg.env.num_threads,
+            dcfg.torch_threads,
+            dcfg.env.num_threads,
         )
 
 
@@ -342,8 +348,19 @@ def _owned(run_dir: Path, resume: Any, err: BaseException) -> bool:
 
 # errno values of a file-system fault the user can fix: permissions, a read-only or full disk, a
 # file where a folder should be, a path that vanished
-_FS_FAULTS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT, errno.ENOTDIR,
-              errno.EISDIR, errno.ENOENT, errno.EEXIST, errno.ENAMETOOLONG, errno.ELOOP}
+_FS_FAULTS = {
+    errno.EACCES,
+    errno.EPERM,
+    errno.EROFS,
+    errno.ENOSPC,
+    errno.EDQUOT,
+    errno.ENOTDIR,
+    errno.EISDIR,
+    errno.ENOENT,
+    errno.EEXIST,
+    errno.ENAMETOOLONG,
+    errno.ELOOP,
+}
 
 
 def is_user_fault(err: BaseException) -> bool:
@@ -355,23 +372,28 @@ def is_user_fault(err: BaseException) -> bool:
 
 def fault_message(err: BaseException, run_dir: Path | None = None) -> str:
     """The one or two lines that name a user fault and its fix."""
-    if not isinstance(err, OSError) or isinstance(err, (RunFolderError,)) or err.errno not in _FS_FAULTS \
-            or not err.filename:
+    if (
+        not isinstance(err, OSError)
+        or isinstance(err, (RunFolderError,))
+        or err.errno not in _FS_FAULTS
+        or not err.filename
+    ):
         return str(err)
     where = err.filename
     fixes = {
         errno.EACCES: "permission denied: fix the permissions, or choose a run_dir you can write to",
         errno.EPERM: "operation not permitted: fix the permissions, or choose another run_dir",
         errno.EROFS: "the file system is read-only: choose a run_dir on a writable disk",
-        errno.ENOSPC: "the disk is full: free space there (the last checkpoint is kept), then run again "
-                      "to resume",
+        errno.ENOSPC: "the disk is full: free space there (the last checkpoint is kept), then run again to resume",
         errno.EDQUOT: "the disk quota is used up: free space, then run again to resume",
         errno.ENOTDIR: "a part of the path is a file, not a folder: choose another run_dir",
         errno.EISDIR: "a folder is where a file should be: move it away, or choose another run_dir",
     }
     if err.errno == errno.ENOENT and run_dir is not None and not Path(run_dir).exists():
-        return (f"the run folder {run_dir} no longer exists (deleted while the job ran?): {err.strerror}: "
-                f"{where}. Restore it and run again to resume, or train in a new run_dir")
+        return (
+            f"the run folder {run_dir} no longer exists (deleted while the job ran?): {err.strerror}: "
+            f"{where}. Restore it and run again to resume, or train in a new run_dir"
+        )
     fix = fixes.get(err.errno, f"{err.strerror}: check the path, or choose another run_dir")
     return f"cannot use {where}: {fix}"
 
@@ -384,8 +406,17 @@ def user_errors() -> tuple[type[BaseException], ...]:
     from footsteps.training.checkpoint import CheckpointDiskFullError, CheckpointError
     from footsteps.training.resume_check import ResumeConfigError
 
-    return (ConfigError, DecoderCheckpointError, DecoderFetchError, UnsafeFileError, CheckpointError,
-            CheckpointDiskFullError, ResumeConfigError, RunFolderBusyError, RunFolderError)
+    return (
+        ConfigError,
+        DecoderCheckpointError,
+        DecoderFetchError,
+        UnsafeFileError,
+        CheckpointError,
+        CheckpointDiskFullError,
+        ResumeConfigError,
+        RunFolderBusyError,
+        RunFolderError,
+    )
 
 
 DEBUG_ENV = ("HYDRA_FULL_ERROR", "FOOTSTEPS_DEBUG")
@@ -414,8 +445,8 @@ def train_job(cfg, run_dir: Path, job: dict | None = None, multirun: bool = Fals
 
 
 def _train_locked(cfg, run_dir: Path, lock: RunLock, job: dict | None, multirun: bool) -> dict:
-    from footsteps.training.stop import StopRequest
     from footsteps.training.loop import Trainer
+    from footsteps.training.stop import StopRequest
 
     status = read_status(run_dir)
     if cfg.resume and finished(status, cfg) and check_finished(cfg, run_dir, status):
@@ -424,8 +455,14 @@ def _train_locked(cfg, run_dir: Path, lock: RunLock, job: dict | None, multirun:
     attempt = ((status or {}).get("attempts") or 0) + 1 if cfg.resume else 1
     common = {"total_frames": cfg.algo.total_frames, "job": job or {}, "attempts": attempt}
     write_status(
-        run_dir, "running", pid=os.getpid(), host=socket.gethostname(),
-        started=time.strftime("%Y-%m-%dT%H:%M:%S"), error=None, traceback=None, signal=None,
+        run_dir,
+        "running",
+        pid=os.getpid(),
+        host=socket.gethostname(),
+        started=time.strftime("%Y-%m-%dT%H:%M:%S"),
+        error=None,
+        traceback=None,
+        signal=None,
         **common,
     )
     trainer = stop = None
@@ -441,8 +478,12 @@ def _train_locked(cfg, run_dir: Path, lock: RunLock, job: dict | None, multirun:
         try:  # not into a folder that was deleted meanwhile (that would make it again)
             if run_dir.is_dir():
                 write_status(
-                    run_dir, "stopped" if interrupted else "failed", frames=frames,
-                    error=f"{type(err).__name__}: {err}", traceback=traceback.format_exc(), **common,
+                    run_dir,
+                    "stopped" if interrupted else "failed",
+                    frames=frames,
+                    error=f"{type(err).__name__}: {err}",
+                    traceback=traceback.format_exc(),
+                    **common,
                 )
         except OSError as status_err:
             log.warning("could not write the status of %s: %s", run_dir, status_err)
@@ -455,7 +496,9 @@ def _train_locked(cfg, run_dir: Path, lock: RunLock, job: dict | None, multirun:
         write_status(run_dir, "done", frames=trainer.frames, updates=trainer.updates, metrics=metrics, **common)
         return metrics
     name = signal.Signals(stop.signal).name
-    write_status(run_dir, "stopped", frames=trainer.frames, updates=trainer.updates, signal=name, metrics=metrics, **common)
+    write_status(
+        run_dir, "stopped", frames=trainer.frames, updates=trainer.updates, signal=name, metrics=metrics, **common
+    )
     lock.release()  # everything is saved; the requeued job (maybe on another node) may take over
     hand_on_signal(stop)
     if multirun:

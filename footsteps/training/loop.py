@@ -83,8 +83,9 @@ class Trainer:
         # Written after a successful resume check, so a refused resume leaves the run as it was.
         config_file(self.run_dir).write_text(OmegaConf.to_yaml(self.config_dict))
         # History past the checkpoint (a killed run) is cut, so a resumed curve never loops back.
-        self.logger = MetricsLogger(cfg.logger, self.run_dir, self.config_dict, self.run_dir.name,
-                                    resume_step=self.frames, fresh=not cfg.resume)
+        self.logger = MetricsLogger(
+            cfg.logger, self.run_dir, self.config_dict, self.run_dir.name, resume_step=self.frames, fresh=not cfg.resume
+        )
 
     @property
     def policy(self):
@@ -187,16 +188,19 @@ class Trainer:
 
     def _progress_bar(self) -> tqdm:
         return tqdm(
-            total=self.cfg.algo.total_frames, initial=self.frames, unit="frames", dynamic_ncols=True,
-            disable=not self.cfg.logger.progress_bar, smoothing=0.1,
+            total=self.cfg.algo.total_frames,
+            initial=self.frames,
+            unit="frames",
+            dynamic_ncols=True,
+            disable=not self.cfg.logger.progress_bar,
+            smoothing=0.1,
         )
 
     def _set_env_progress(self) -> None:
         """The env's schedules (stairs curriculum, assist level) at the trainer's frame count."""
         self.base_env.set_progress(frames=self.frames, assist_level=self.assist_level.value)
 
-    def _after_update(self, data: TensorDictBase, losses: dict, collect_time: float,
-                      update_time: float) -> dict:
+    def _after_update(self, data: TensorDictBase, losses: dict, collect_time: float, update_time: float) -> dict:
         """Count the batch, move the env's schedules on, send the new weights to the collector,
         and log the batch's metrics (and a video when one is due)."""
         cfg = self.cfg

@@ -19,8 +19,9 @@ import os
 import re
 import time
 import uuid
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from footsteps.run_folder import metrics_file, wandb_id_file, wandb_last_step_file
 from footsteps.safe_files import read_csv_table
@@ -51,16 +52,24 @@ class CsvWriter:
         if not header or header[0] != "step" or len(set(header)) != len(header):
             aside = self.path.with_name(f"{self.path.name}.damaged-{time.strftime('%Y%m%d-%H%M%S')}")
             os.replace(self.path, aside)
-            log.warning("%s is not a footsteps metrics table (its header is %s); moved it to %s and "
-                        "started a new one", self.path, "missing" if not header else "damaged", aside)
+            log.warning(
+                "%s is not a footsteps metrics table (its header is %s); moved it to %s and started a new one",
+                self.path,
+                "missing" if not header else "damaged",
+                aside,
+            )
             self.columns, self._rows = [], None
             return
         good = [r for r in rows if math.isfinite(_step(r))]
         if len(good) < len(rows):
             problems.append(f"{len(rows) - len(good)} row(s) with a step that is not a number")
         if problems:
-            log.warning("%s: kept %d complete rows, dropped what a crash or an edit damaged: %s",
-                        self.path, len(good), "; ".join(problems[:5]))
+            log.warning(
+                "%s: kept %d complete rows, dropped what a crash or an edit damaged: %s",
+                self.path,
+                len(good),
+                "; ".join(problems[:5]),
+            )
         self.columns, self._rows, self._damaged = header, good, bool(problems)
 
     def truncate(self, max_step: int) -> int:
@@ -112,8 +121,7 @@ class MetricsLogger:
     holds, so every curve's steps only go up. `fresh`: a restart from scratch (resume=false): the
     CSV is emptied and wandb gets a new run."""
 
-    def __init__(self, cfg, run_dir: Path, config: dict, name: str, resume_step: int = 0,
-                 fresh: bool = False):
+    def __init__(self, cfg, run_dir: Path, config: dict, name: str, resume_step: int = 0, fresh: bool = False):
         if cfg.backend not in BACKENDS:
             raise ValueError(f"logger.backend must be one of {BACKENDS}, got {cfg.backend!r}")
         self.run_dir = Path(run_dir)
@@ -134,8 +142,9 @@ class MetricsLogger:
         else:
             run_id = id_file.read_text(errors="replace")[:200].strip()
             if not _RUN_ID.fullmatch(run_id):
-                log.warning("%s does not hold a wandb run id (letters, digits, _ and -); starting a new "
-                            "wandb run", id_file)
+                log.warning(
+                    "%s does not hold a wandb run id (letters, digits, _ and -); starting a new wandb run", id_file
+                )
                 run_id = uuid.uuid4().hex[:8]
                 self._wandb_step_file.unlink(missing_ok=True)
         id_file.write_text(run_id)

@@ -9,7 +9,8 @@ the list of differences and the two ways out.
 
 from __future__ import annotations
 
-from typing import Any, Iterator
+from collections.abc import Iterator
+from typing import Any
 
 # Dotted keys (a trailing ".*" covers a whole group) that may change on resume.
 RESUMABLE_CHANGES = (
@@ -26,8 +27,7 @@ RESUMABLE_CHANGES = (
 
 
 def _allowed(key: str) -> bool:
-    return any(key == p or (p.endswith(".*") and (key == p[:-2] or key.startswith(p[:-1])))
-               for p in RESUMABLE_CHANGES)
+    return any(key == p or (p.endswith(".*") and (key == p[:-2] or key.startswith(p[:-1]))) for p in RESUMABLE_CHANGES)
 
 
 _ABSENT = object()
@@ -49,8 +49,12 @@ def config_differences(saved: dict, new: dict) -> list[tuple[str, Any, Any]]:
         if _allowed(key):
             continue
         old, cur = old_flat.get(key, _ABSENT), new_flat.get(key, _ABSENT)
-        if old != cur and not (isinstance(old, (int, float)) and isinstance(cur, (int, float))
-                               and not isinstance(old, bool) and float(old) == float(cur)):
+        if old != cur and not (
+            isinstance(old, (int, float))
+            and isinstance(cur, (int, float))
+            and not isinstance(old, bool)
+            and float(old) == float(cur)
+        ):
             diffs.append((key, old, cur))
     return diffs
 
@@ -86,6 +90,5 @@ def check_resume_config(saved: dict, new: dict, checkpoint: str) -> None:
         f"refusing to resume {checkpoint}: the config differs from the one it was trained with "
         f"in {len(diffs)} setting{'s' * (len(diffs) > 1)} (saved -> now):\n  {lines}\n"
         "Either train in a new run_dir, or pass resume=false to start this run afresh "
-        "(its checkpoint and history are replaced). Settings that may change on resume: "
-        + ", ".join(RESUMABLE_CHANGES)
+        "(its checkpoint and history are replaced). Settings that may change on resume: " + ", ".join(RESUMABLE_CHANGES)
     )

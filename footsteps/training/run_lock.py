@@ -14,6 +14,7 @@ it; the other fails at once, naming the holder. A lock is stale, and taken over,
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -21,9 +22,7 @@ import socket
 import time
 from pathlib import Path
 
-from footsteps.run_folder import LOCK_FILE as LOCK_NAME
 from footsteps.run_folder import lock_file
-
 
 log = logging.getLogger("footsteps.train")
 
@@ -58,7 +57,7 @@ def process_start(pid: int) -> int | None:
     """The start time of process `pid` in clock ticks after boot (/proc/<pid>/stat), or None."""
     try:
         text = Path(f"/proc/{pid}/stat").read_text()
-        return int(text[text.rindex(")") + 2:].split()[19])  # field 22: starttime
+        return int(text[text.rindex(")") + 2 :].split()[19])  # field 22: starttime
     except (OSError, ValueError, IndexError):
         return None
 
@@ -76,8 +75,9 @@ def _process_start_epoch(pid: int) -> float | None:
     if ticks is None:
         return None
     try:
-        btime = next(int(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines()
-                     if line.startswith("btime "))
+        btime = next(
+            int(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines() if line.startswith("btime ")
+        )
         return btime + ticks / os.sysconf("SC_CLK_TCK")
     except (OSError, ValueError, StopIteration):
         return None
@@ -134,8 +134,7 @@ class RunLock:
             return "it is gone"
         if not holder:
             if age > DAMAGED_GRACE_S:
-                return (f"it is damaged (not a footsteps lock: a JSON object with a pid) and "
-                        f"{age:.0f} s old")
+                return f"it is damaged (not a footsteps lock: a JSON object with a pid) and {age:.0f} s old"
             return None
         if holder.get("host") == socket.gethostname():
             pid = holder["pid"]
@@ -167,17 +166,27 @@ class RunLock:
                 self.path.unlink(missing_ok=True)  # the holder is gone: take over
                 continue
             with os.fdopen(fd, "w") as f:
-                json.dump({"pid": os.getpid(), "host": socket.gethostname(),
-                           "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                           "proc_start": process_start(os.getpid()), "boot_id": _boot_id()}, f)
+                json.dump(
+                    {
+                        "pid": os.getpid(),
+                        "host": socket.gethostname(),
+                        "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                        "proc_start": process_start(os.getpid()),
+                        "boot_id": _boot_id(),
+                    },
+                    f,
+                )
             self.held = True
             return self
         raise RunFolderBusyError(self._busy_message(self.holder() or {}))
 
     def _busy_message(self, holder: dict) -> str:
-        who = (f"pid {holder.get('pid')} on host {holder.get('host')}, started {holder.get('started')}"
-               if holder else "a job whose lock file is unreadable (it is being written, or damaged: "
-               f"taken over once {DAMAGED_GRACE_S:.0f} s old)")
+        who = (
+            f"pid {holder.get('pid')} on host {holder.get('host')}, started {holder.get('started')}"
+            if holder
+            else "a job whose lock file is unreadable (it is being written, or damaged: "
+            f"taken over once {DAMAGED_GRACE_S:.0f} s old)"
+        )
         return (
             f"run folder {self.path.parent} is in use by {who} (lock file {self.path}). "
             "Wait for that job to end, or train in another run_dir. If that job is dead on another "
@@ -187,10 +196,8 @@ class RunLock:
 
     def refresh(self) -> None:
         if self.held:
-            try:
+            with contextlib.suppress(FileNotFoundError):
                 os.utime(self.path)
-            except FileNotFoundError:
-                pass
 
     def release(self) -> None:
         if not self.held:

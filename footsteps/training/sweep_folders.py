@@ -45,8 +45,10 @@ def job_folders(config) -> dict[str, list[list[str]]] | None:
     for batch in batches:
         for job in batch:
             name = get_overrides_dirname(
-                parser.parse_overrides(job), exclude_keys=list(dirname_cfg.exclude_keys),
-                item_sep=dirname_cfg.item_sep, kv_sep=dirname_cfg.kv_sep,
+                parser.parse_overrides(job),
+                exclude_keys=list(dirname_cfg.exclude_keys),
+                item_sep=dirname_cfg.item_sep,
+                kv_sep=dirname_cfg.kv_sep,
             )
             folders[job_folder_name(name)].append(job)
     return folders

@@ -80,8 +80,7 @@ class TrainingVideos:
         if not crossed(frames_before, frames_after, self.every):
             return {}
         start = time.perf_counter()
-        path, message = record_policy_video(self.cfg, actor, training_video_file(self.run_dir, frames_after),
-                                            self.mode)
+        path, message = record_policy_video(self.cfg, actor, training_video_file(self.run_dir, frames_after), self.mode)
         if message:
             log.warning("no training videos (logger.video_every=0 turns them off): %s", message)
             self.every = 0

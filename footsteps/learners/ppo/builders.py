@@ -29,9 +29,7 @@ def make_models(cfg, env) -> PPOModels:
 def make_loss(cfg, actor, critic):
     """(ClipPPOLoss, GAE, ReturnNormalizer) of algo's settings."""
     algo = cfg.algo
-    advantage = GAE(
-        gamma=algo.gamma, lmbda=algo.gae_lambda, value_network=critic, average_gae=False
-    )
+    advantage = GAE(gamma=algo.gamma, lmbda=algo.gae_lambda, value_network=critic, average_gae=False)
     loss = ClipPPOLoss(
         actor_network=actor,
         critic_network=critic,

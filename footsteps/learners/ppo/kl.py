@@ -11,8 +11,9 @@ from __future__ import annotations
 import torch
 
 
-def gaussian_kl(loc_old: torch.Tensor, scale_old: torch.Tensor, loc_new: torch.Tensor,
-                scale_new: torch.Tensor) -> torch.Tensor:
+def gaussian_kl(
+    loc_old: torch.Tensor, scale_old: torch.Tensor, loc_new: torch.Tensor, scale_new: torch.Tensor
+) -> torch.Tensor:
     """KL(N(loc_old, scale_old) || N(loc_new, scale_new)) of diagonal Gaussians, in nats,
     summed over the last (action) dimension: one value per state."""
     var_old, var_new = scale_old.square(), scale_new.square()

@@ -170,10 +170,13 @@ class PPOLearner(Learner):
         """A copy of everything an update changes: weights (and observation statistics inside
         them), optimizer moments and step counts, the return normalizer and its running returns."""
         returns = self.return_norm.returns
-        return copy.deepcopy({
-            "policy": self.policy.state_dict(), **self.state_dict(),
-            "returns": None if returns is None else returns.clone(),
-        })
+        return copy.deepcopy(
+            {
+                "policy": self.policy.state_dict(),
+                **self.state_dict(),
+                "returns": None if returns is None else returns.clone(),
+            }
+        )
 
     def _restore_training_state(self, state: dict) -> None:
         self.policy.load_state_dict(state["policy"])

@@ -28,8 +28,8 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.objectives import CrossQLoss, SACLoss, SoftUpdate
 
-from footsteps.learners.base import Learner
 import footsteps.learners.sac.models as models
+from footsteps.learners.base import Learner
 from footsteps.learners.sac.replay import Replay
 
 VARIANTS = ("sac", "crossq")
@@ -101,8 +101,13 @@ def build_actor(cfg, env, safe_tanh: bool | None = None):
     if safe_tanh is None:
         safe_tanh = not algo.compile  # TorchRL's safe tanh breaks torch.compile
     return models.make_actor(
-        env.observation_spec["observation"].shape[-1], spec, algo.hidden_sizes, algo.activation,
-        cfg.arch.init_std, algo.normalize_observations, safe_tanh=safe_tanh,
+        env.observation_spec["observation"].shape[-1],
+        spec,
+        algo.hidden_sizes,
+        algo.activation,
+        cfg.arch.init_std,
+        algo.normalize_observations,
+        safe_tanh=safe_tanh,
     )
 
 
@@ -120,14 +125,24 @@ class SACLearner(Learner):
         spec = unbatched_action_spec(env)
         action_dim = spec.shape[-1]
         critics = models.make_critics(
-            self.obs_norm, env.observation_spec["observation"].shape[-1], action_dim, algo.num_critics,
-            algo.critic_type, algo.critic_hidden_sizes, algo.activation,
-            algo.renorm_momentum, algo.renorm_warmup_steps,
+            self.obs_norm,
+            env.observation_spec["observation"].shape[-1],
+            action_dim,
+            algo.num_critics,
+            algo.critic_type,
+            algo.critic_hidden_sizes,
+            algo.activation,
+            algo.renorm_momentum,
+            algo.renorm_warmup_steps,
         )
         common = dict(
-            num_qvalue_nets=algo.num_critics, loss_function="l2", alpha_init=algo.init_alpha,
-            fixed_alpha=algo.fixed_alpha, target_entropy=target_entropy(algo.target_entropy, action_dim),
-            action_spec=spec, deactivate_vmap=not algo.critic_vmap,
+            num_qvalue_nets=algo.num_critics,
+            loss_function="l2",
+            alpha_init=algo.init_alpha,
+            fixed_alpha=algo.fixed_alpha,
+            target_entropy=target_entropy(algo.target_entropy, action_dim),
+            action_spec=spec,
+            deactivate_vmap=not algo.critic_vmap,
         )
         if algo.variant == "sac":
             self.loss = SACLoss(self.actor, critics, delay_qvalue=True, **common)
@@ -138,14 +153,20 @@ class SACLearner(Learner):
         self.target_updater = SoftUpdate(self.loss, tau=algo.tau) if algo.variant == "sac" else None
 
         def adam(params, lr):
-            return torch.optim.Adam(params, lr=lr, betas=(algo.adam_beta1, 0.999),
-                                    fused=True if algo.fused_adam else None)
+            return torch.optim.Adam(
+                params, lr=lr, betas=(algo.adam_beta1, 0.999), fused=True if algo.fused_adam else None
+            )
 
         self.actor_params = [p for p in self.actor.parameters() if p.requires_grad]
-        self.critic_params = [p for p in self.loss.qvalue_network_params.values(True, True)
-                              if isinstance(p, torch.nn.Parameter) and p.requires_grad]
-        self.optimizers = {"actor": adam(self.actor_params, algo.actor_lr),
-                           "critic": adam(self.critic_params, algo.critic_lr)}
+        self.critic_params = [
+            p
+            for p in self.loss.qvalue_network_params.values(True, True)
+            if isinstance(p, torch.nn.Parameter) and p.requires_grad
+        ]
+        self.optimizers = {
+            "actor": adam(self.actor_params, algo.actor_lr),
+            "critic": adam(self.critic_params, algo.critic_lr),
+        }
         if not algo.fixed_alpha:
             self.optimizers["alpha"] = adam([self.loss.log_alpha], algo.alpha_lr)
         self.replay = Replay(algo.buffer_size, algo.batch_size, device=self.device)
@@ -184,8 +205,13 @@ class SACLearner(Learner):
                 total = total + alpha_loss
             entropy = -log_prob.mean()
             # actor loss = mean(alpha log pi - min_i Q_i(s, a~pi)): Q's batch mean, for free
-            out.update(actor=actor_loss.detach(), alpha_loss=alpha_loss.detach(), entropy=entropy,
-                       q_mean=-alpha * entropy - actor_loss.detach(), alpha=alpha)
+            out.update(
+                actor=actor_loss.detach(),
+                alpha_loss=alpha_loss.detach(),
+                entropy=entropy,
+                q_mean=-alpha * entropy - actor_loss.detach(),
+                alpha=alpha,
+            )
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
         total.backward()
@@ -272,8 +298,10 @@ class SACLearner(Learner):
             )
         missing = sorted(set(self.optimizers) - set(state["optimizers"]))
         if missing:
-            raise CheckpointError(f"the checkpoint has no state for the {missing} optimizer(s) "
-                                  "(algo.fixed_alpha changed?): resume with the run's own algo settings")
+            raise CheckpointError(
+                f"the checkpoint has no state for the {missing} optimizer(s) "
+                "(algo.fixed_alpha changed?): resume with the run's own algo settings"
+            )
         self.loss.load_state_dict(state["loss"])
         for name, opt in self.optimizers.items():
             opt.load_state_dict(state["optimizers"][name])
@@ -290,8 +318,14 @@ class SACLearner(Learner):
 
 def summarize(logs: list[dict[str, torch.Tensor]]) -> dict[str, float]:
     """Means over the gradient steps of this update (actor terms over the actor steps)."""
-    names = {"critic": "loss/critic", "actor": "loss/actor", "alpha_loss": "loss/alpha",
-             "alpha": "train/alpha", "entropy": "train/entropy", "q_mean": "train/q_mean"}
+    names = {
+        "critic": "loss/critic",
+        "actor": "loss/actor",
+        "alpha_loss": "loss/alpha",
+        "alpha": "train/alpha",
+        "entropy": "train/entropy",
+        "q_mean": "train/q_mean",
+    }
     out = {}
     for key, name in names.items():
         values = [log[key] for log in logs if key in log]

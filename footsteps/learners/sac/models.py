@@ -81,8 +81,14 @@ class ResidualBlock(nn.Module):
         return x + self.mlp(self.norm(x))
 
 
-def critic_net(critic_type: str, in_features: int, hidden: list[int], activation: str,
-               renorm_momentum: float = 0.01, renorm_warmup: int = 100_000) -> nn.Module:
+def critic_net(
+    critic_type: str,
+    in_features: int,
+    hidden: list[int],
+    activation: str,
+    renorm_momentum: float = 0.01,
+    renorm_warmup: int = 100_000,
+) -> nn.Module:
     """in_features -> 1, of algo.critic_type."""
     act = activation_class(activation)
     hidden = list(hidden)
@@ -106,6 +112,7 @@ def critic_net(critic_type: str, in_features: int, hidden: list[int], activation
         blocks = [ResidualBlock(width, act) for _ in hidden]
         return nn.Sequential(nn.Linear(in_features, width), *blocks, nn.LayerNorm(width), nn.Linear(width, 1))
     if critic_type == "batchrenorm":
+
         def renorm(n):
             return BatchRenorm(n, momentum=renorm_momentum, warmup_steps=renorm_warmup)
 
@@ -137,9 +144,15 @@ def action_box(action_spec) -> tuple[torch.Tensor, torch.Tensor]:
     return low, high
 
 
-def make_actor(observation_size: int, action_spec, hidden_sizes: list[int], activation: str,
-               init_std: float, normalize_observations: bool = True, safe_tanh: bool = True,
-               ) -> tuple[ProbabilisticActor, ObservationNorm]:
+def make_actor(
+    observation_size: int,
+    action_spec,
+    hidden_sizes: list[int],
+    activation: str,
+    init_std: float,
+    normalize_observations: bool = True,
+    safe_tanh: bool = True,
+) -> tuple[ProbabilisticActor, ObservationNorm]:
     """observation -> TanhNormal over the env's action box; returns (actor, its normalizer).
 
     The pre-tanh std starts at init_std / half the box's width (arch.init_std is in action
@@ -150,8 +163,12 @@ def make_actor(observation_size: int, action_spec, hidden_sizes: list[int], acti
     half = float(((high - low) / 2).mean())
     scale0 = max(init_std / half, 2 * MIN_SCALE)
     obs_norm = ObservationNorm(observation_size, enabled=normalize_observations)
-    mlp = MLP(in_features=observation_size, out_features=2 * action_spec.shape[-1],
-              num_cells=list(hidden_sizes), activation_class=activation_class(activation))
+    mlp = MLP(
+        in_features=observation_size,
+        out_features=2 * action_spec.shape[-1],
+        num_cells=list(hidden_sizes),
+        activation_class=activation_class(activation),
+    )
     net = nn.Sequential(
         obs_norm, mlp, NormalParamExtractor(scale_mapping=f"biased_softplus_{scale0}", scale_lb=MIN_SCALE)
     )
@@ -171,20 +188,34 @@ def actor_norm(actor: ProbabilisticActor) -> ObservationNorm:
     """The ObservationNorm at the actor's input (make_actor puts it first)."""
     norm = actor.module[0].module[0]
     if not isinstance(norm, ObservationNorm):
-        raise TypeError(f"the actor's first layer is {type(norm).__name__}, not the ObservationNorm make_actor puts there")
+        raise TypeError(
+            f"the actor's first layer is {type(norm).__name__}, not the ObservationNorm make_actor puts there"
+        )
     return norm
 
 
-def make_critics(norm: ObservationNorm, observation_size: int, action_dim: int, num: int,
-                 critic_type: str, hidden: list[int], activation: str,
-                 renorm_momentum: float = 0.01, renorm_warmup: int = 100_000) -> list[ValueOperator]:
+def make_critics(
+    norm: ObservationNorm,
+    observation_size: int,
+    action_dim: int,
+    num: int,
+    critic_type: str,
+    hidden: list[int],
+    activation: str,
+    renorm_momentum: float = 0.01,
+    renorm_warmup: int = 100_000,
+) -> list[ValueOperator]:
     """`num` independently initialized Q networks (the loss stacks their parameters)."""
     if num < 1:
         raise ValueError(f"algo.num_critics must be at least 1, got {num}")
     return [
         ValueOperator(
-            QNet(norm, critic_net(critic_type, observation_size + action_dim, hidden, activation,
-                                  renorm_momentum, renorm_warmup)),
+            QNet(
+                norm,
+                critic_net(
+                    critic_type, observation_size + action_dim, hidden, activation, renorm_momentum, renorm_warmup
+                ),
+            ),
             in_keys=["observation", "action"],
         )
         for _ in range(num)
@@ -195,5 +226,16 @@ def count_parameters(module: nn.Module) -> int:
     return sum(p.numel() for p in module.parameters())
 
 
-__all__ = ["CRITIC_TYPES", "BatchRenorm", "QNet", "ResidualBlock", "SharedNorm", "actor_norm",
-           "action_box", "critic_net", "make_actor", "make_critics", "count_parameters"]
+__all__ = [
+    "CRITIC_TYPES",
+    "BatchRenorm",
+    "QNet",
+    "ResidualBlock",
+    "SharedNorm",
+    "actor_norm",
+    "action_box",
+    "critic_net",
+    "make_actor",
+    "make_critics",
+    "count_parameters",
+]

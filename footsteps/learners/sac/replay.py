@@ -28,8 +28,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from footsteps.safe_files import check_regular_file, refused_global
 from footsteps.training.checkpoint import CheckpointDiskFullError, CheckpointError
 
-KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "terminated"),
-        ("next", "done"))
+KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "terminated"), ("next", "done"))
 FORMAT = 1
 PREFIX = "replay-"
 
@@ -54,8 +53,9 @@ class Replay:
         self._saved: str | None = None  # the file the last save wrote (or load read)
 
     def _new_buffer(self) -> TensorDictReplayBuffer:
-        return TensorDictReplayBuffer(storage=LazyTensorStorage(self.size, device=self.device),
-                                      batch_size=self.batch_size)
+        return TensorDictReplayBuffer(
+            storage=LazyTensorStorage(self.size, device=self.device), batch_size=self.batch_size
+        )
 
     # -- contents -----------------------------------------------------------------------------
 
@@ -97,8 +97,14 @@ class Replay:
 
     def state(self) -> dict[str, Any]:
         """What the checkpoint records of the buffer (plain values)."""
-        return {"file": self.file_name(), "len": len(self), "cursor": self.cursor, "added": self.added,
-                "size": self.size, "keys": self.spec()}
+        return {
+            "file": self.file_name(),
+            "len": len(self),
+            "cursor": self.cursor,
+            "added": self.added,
+            "size": self.size,
+            "keys": self.spec(),
+        }
 
     def file_name(self) -> str:
         return f"{PREFIX}{self.added:012d}.pt"
@@ -131,7 +137,8 @@ class Replay:
             tmp.unlink(missing_ok=True)
             if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT):
                 raise CheckpointDiskFullError(
-                    err.errno, f"the disk is full: writing the replay buffer to {path} failed; the previous "
+                    err.errno,
+                    f"the disk is full: writing the replay buffer to {path} failed; the previous "
                     "checkpoint and its buffer are intact. Free space there and run again to resume",
                 ) from None
             raise
@@ -154,8 +161,10 @@ class Replay:
                     "learner; start the run afresh (resume=false)"
                 )
         path = Path(folder) / state["file"]
-        fix = ("the checkpoint and its replay buffer do not belong together; restore the file from a "
-               "backup, or start the run afresh (resume=false)")
+        fix = (
+            "the checkpoint and its replay buffer do not belong together; restore the file from a "
+            "backup, or start the run afresh (resume=false)"
+        )
         if state["len"] == 0 and not path.exists():
             self.buffer = self._new_buffer()
             self._saved = None
@@ -174,7 +183,11 @@ class Replay:
                 f"{path} is not a readable replay buffer ({type(err).__name__}: "
                 f"{next(iter(str(err).splitlines()), '')}); {fix}"
             ) from None
-        if not isinstance(payload, dict) or payload.get("format") != FORMAT or not isinstance(payload.get("data"), dict):
+        if (
+            not isinstance(payload, dict)
+            or payload.get("format") != FORMAT
+            or not isinstance(payload.get("data"), dict)
+        ):
             raise CheckpointError(f"{path} is not a footsteps replay buffer of format {FORMAT}; {fix}")
         data = payload["data"]
         problems = []
@@ -189,13 +202,19 @@ class Replay:
                 if not isinstance(t, torch.Tensor):
                     problems.append(f"{name} is a {type(t).__name__}, not a tensor")
                 elif list(t.shape) != [state["len"], *shape] or str(t.dtype) != dtype:
-                    problems.append(f"{name} has shape {list(t.shape)} and {t.dtype} "
-                                    f"(the checkpoint recorded {[state['len'], *shape]} and {dtype})")
+                    problems.append(
+                        f"{name} has shape {list(t.shape)} and {t.dtype} "
+                        f"(the checkpoint recorded {[state['len'], *shape]} and {dtype})"
+                    )
         if state["len"] > self.size or state["cursor"] >= max(self.size, 1):
-            problems.append(f"{state['len']} transitions at cursor {state['cursor']} do not fit "
-                            f"algo.buffer_size={self.size} (keep the run's buffer_size to resume it)")
+            problems.append(
+                f"{state['len']} transitions at cursor {state['cursor']} do not fit "
+                f"algo.buffer_size={self.size} (keep the run's buffer_size to resume it)"
+            )
         if problems:
-            raise CheckpointError(f"{path}: the replay buffer does not match the checkpoint: {'; '.join(problems)}; {fix}")
+            raise CheckpointError(
+                f"{path}: the replay buffer does not match the checkpoint: {'; '.join(problems)}; {fix}"
+            )
         buffer = self._new_buffer()
         if state["len"]:
             buffer.extend(TensorDict({_key(n): t for n, t in data.items()}, batch_size=[state["len"]]))
