@@ -1,8 +1,9 @@
-"""Train the high-level policy with PPO: `python -m footsteps.train arch=locomotion`.
+"""Train the high-level policy: `python -m footsteps.train arch=locomotion [algo=sac]`.
 
-A linear script over small builders, in the spirit of TorchRL's sota PPO: make_env,
-make_models, make_loss, a Collector, and the update loop. Metrics go under train/, loss/ and
-time/ with step = collected frames. A checkpoint (weights, optimizer, normalization statistics,
+The entry point: Hydra composes the config, footsteps.training.jobs adds what sweeps need, and
+footsteps.training.loop.Trainer runs the learner of `algo=` (footsteps/learners/: PPO, the
+thesis's, or SAC) over the env and a Collector. Metrics go under train/, loss/ and time/ with
+step = collected frames. A checkpoint (weights, optimizer, normalization statistics,
 frames, RNG states, resolved config) is written atomically every `checkpoint_every` updates, at
 the end and on SIGTERM/SIGINT; running again in the same run folder continues from it.
 """
