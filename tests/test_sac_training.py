@@ -196,3 +196,21 @@ def test_a_sigkilled_sac_run_resumes_with_a_monotonic_history(tmp_path):
     assert final["learner"]["replay"]["len"] == total  # the batches after the checkpoint, again
     replays = sorted(p.name for p in path.parent.glob("replay-*.pt"))
     assert final["learner"]["replay"]["file"] in replays
+
+
+def test_the_value_check_benchmark_compares_critics_with_returns(tmp_path):
+    import importlib.util
+    import math
+
+    from footsteps.train import run_training
+
+    run_dir = tmp_path / "run"
+    run_training(make_config([*SMALL, "algo.total_frames=256"]), run_dir)
+    spec = importlib.util.spec_from_file_location("sac_value_check", ROOT / "benchmarks" / "sac_value_check.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rows = bench.main([str(checkpoint_path(run_dir)), "--envs", "2", "--steps", "20"])
+    assert [row["mode"] for row in rows] == ["random", "deterministic"]
+    for row in rows:
+        assert len(row["q"]) == 2 and all(math.isfinite(q) for q in row["q"])
+        assert row["return"] > 0 and "grf" in row["terms"]
