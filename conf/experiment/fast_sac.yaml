@@ -3,7 +3,8 @@
 # pose as experiment=fast, a LayerNorm twin critic, 0.25 gradient steps per frame at batch 256
 # (about 26 ms each on one core: ~120 frames/s end to end on 2 cores), a small initial
 # temperature for rewards of ~0.7 per step, and the target entropy at half the action dims
-# (SimBa's settings).
+# (SimBa's settings), and gamma 0.95: at 0.99 the critics overestimated 3-3.6x and the policy
+# got worse than the stand pose (docs/learning.md, fifth session).
 defaults:
   - override /algo: sac
 
@@ -17,6 +18,7 @@ algo:
   utd_ratio: 0.25
   batch_size: 256
   warmup_frames: 10240
+  gamma: 0.95             # MoCapAct's experts' horizon: Q(s0) 13.9 against a return of 13.1-14.5
   init_alpha: 0.01
   target_entropy: -28.0    # -action_dim / 2 for arch=simple's 56 joints
   critic_type: layernorm
