@@ -29,6 +29,7 @@ from tensordict import TensorDictBase
 from torchrl.objectives import CrossQLoss, SACLoss, SoftUpdate
 
 import footsteps.learners.sac.models as models
+from footsteps.learners.action_space import checked_action_spec
 from footsteps.learners.base import Learner
 from footsteps.learners.sac.replay import Replay
 
@@ -80,15 +81,6 @@ def target_entropy(value, action_dim: int) -> float:
         raise ValueError(f"algo.target_entropy must be 'auto' or a number, got {value!r}") from None
 
 
-def check_action_box(cfg, action_spec) -> None:
-    bound = float(action_spec.space.high.max())
-    if abs(bound - cfg.arch.action_bound) > 1e-6:
-        raise ValueError(
-            f"arch.action_bound={cfg.arch.action_bound} but the env's action box is +-{bound}; "
-            "for a decoder arch set decoder.max_latent and arch.action_bound alike"
-        )
-
-
 def unbatched_action_spec(env):
     return getattr(env, "action_spec_unbatched", None) or env.action_spec
 
@@ -96,8 +88,8 @@ def unbatched_action_spec(env):
 def build_actor(cfg, env, safe_tanh: bool | None = None):
     """The policy of this learner over `env` (make_policy and the learner share it)."""
     algo = cfg.algo
+    checked_action_spec(cfg, env)  # the box is arch.action_bound, as for every learner
     spec = unbatched_action_spec(env)
-    check_action_box(cfg, spec)
     if safe_tanh is None:
         safe_tanh = not algo.compile  # TorchRL's safe tanh breaks torch.compile
     return models.make_actor(
