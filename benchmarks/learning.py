@@ -42,6 +42,7 @@ warnings.filterwarnings("ignore", message=".*DISPLAY.*")
 warnings.filterwarnings("ignore", category=DeprecationWarning)
 warnings.filterwarnings("ignore", category=FutureWarning)
 
+DEFAULT_FRAMES = 3_000_000
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
@@ -81,7 +82,7 @@ def mode_overrides(modes: str | None) -> list[str]:
     return [f"task.planner.mode_probs={{{body}}}"]
 
 
-def compose_config(recipe: str, arch: str, frames: int, seed: int, extra: list[str]):
+def compose_config(recipe: str, arch: str, frames: int, seed: int, extra: list[str], resume: bool = False):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -95,11 +96,24 @@ def compose_config(recipe: str, arch: str, frames: int, seed: int, extra: list[s
         f"seed={seed}",
         "logger=none",
         "logger.progress_bar=false",
-        "resume=false",
+        f"resume={str(resume).lower()}",
         *extra,
     ]
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         return OmegaConf.to_object(compose("config", overrides=overrides)), overrides
+
+
+def read_result(path: Path) -> dict:
+    """A learning.json to resume; a missing or foreign file is refused with the fix."""
+    try:
+        result = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        message = f"--resume: cannot read {path} ({error}); give the --out folder of a learning benchmark"
+        raise SystemExit(message) from None
+    keys = {"recipes", "arch", "modes", "frames", "seeds", "extra_overrides", "eval_every", "eval_episodes", "runs"}
+    if not isinstance(result, dict) or not keys <= set(result):
+        raise SystemExit(f"--resume: {path} is not a learning benchmark's record (it lacks {sorted(keys)})")
+    return result
 
 
 def frames_to(records: list[dict], key: str, threshold: float) -> int | None:
@@ -188,31 +202,37 @@ def run_one(
     window: int = WINDOW_FRAMES,
     eval_every: int = 0,
     eval_episodes: int = 16,
+    previous: dict | None = None,
 ) -> dict:
     """Train one recipe on one seed; the run (appended to `runs` first) fills as it trains.
-    With eval_every > 0, also evaluate_unassisted every eval_every frames."""
+    With eval_every > 0, also evaluate_unassisted every eval_every frames. With `previous` (a run
+    of a learning.json, already in `runs`), resume its checkpoint in run_dir and extend its records."""
     from omegaconf import OmegaConf
 
     from footsteps.training.episode_stats import EpisodeCounts
     from footsteps.training.loop import Trainer
     from footsteps.training.stop import StopRequest
 
-    cfg, overrides = compose_config(recipe, arch, frames, seed, extra)
-    run = {
-        "recipe": recipe,
-        "arch": arch,
-        "seed": seed,
-        "overrides": overrides,
-        "config": OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True),
-        "records": [],
-        "complete": False,
-    }
-    runs.append(run)
+    cfg, overrides = compose_config(recipe, arch, frames, seed, extra, resume=previous is not None)
+    config = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
+    if previous is None:
+        run = {"recipe": recipe, "arch": arch, "seed": seed, "overrides": overrides, "config": config, "records": []}
+        runs.append(run)
+    else:
+        run = previous
+        last = run["records"][-1]["frames"] if run["records"] else 0
+        run.setdefault("resumes", []).append({"frames": last, "commit": commit(), "overrides": overrides})
+        run["config"] = config  # only settings that may change on resume differ (resume_check)
+    run["complete"] = False
+    # A resumed run's clock goes on from its last record; its first window holds only new batches.
+    wall_before = run["records"][-1]["wall_s"] if run["records"] else 0.0
     start = time.perf_counter()
     max_steps = cfg.env.termination.max_steps
     recent: list[EpisodeCounts] = []
     assists: list[float] = []  # the balance assist's scale while each batch of `recent` was collected
-    evaluation = {"next": eval_every, "seconds": 0.0}
+    evaluated = [r["frames"] for r in run["records"] if "eval" in r]
+    first_eval = (evaluated[-1] // eval_every + 1) * eval_every if evaluated and eval_every > 0 else eval_every
+    evaluation = {"next": first_eval, "seconds": 0.0}
 
     def record(metrics: dict, batch) -> None:
         counts = EpisodeCounts.from_batch(batch)
@@ -226,7 +246,7 @@ def run_one(
             merged = merged.merge(later)
         row = {
             "frames": int(metrics["frames"]),
-            "wall_s": time.perf_counter() - start - evaluation["seconds"],
+            "wall_s": wall_before + time.perf_counter() - start - evaluation["seconds"],
             "window_frames": merged.frames,
         }
         for name, value in merged.summary(max_steps).items():
@@ -448,7 +468,7 @@ def main(argv=None) -> dict:
     parser.add_argument(
         "--modes", default="standing", help="walking modes: standing | forward:0.5,standing:0.5 | '' for the recipe's"
     )
-    parser.add_argument("--frames", type=int, default=3_000_000)
+    parser.add_argument("--frames", type=int, default=None, help=f"frame budget per run (default {DEFAULT_FRAMES})")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument(
         "--set", dest="extra", action="append", default=[], help="a further Hydra override, for probes (repeatable)"
@@ -466,9 +486,17 @@ def main(argv=None) -> dict:
         help="evaluate the policy without the balance assist every FRAMES frames (0: never)",
     )
     parser.add_argument("--eval-episodes", type=int, default=16, help="episodes per mode of each --eval-every")
+    parser.add_argument(
+        "--resume",
+        type=Path,
+        metavar="DIR",
+        help="go on with the runs of DIR/learning.json from their checkpoints (with --frames: to a new budget)",
+    )
     args = parser.parse_args(argv)
     if args.eval_every < 0 or args.eval_episodes < 1:
         parser.error("--eval-every must be >= 0 and --eval-episodes >= 1")
+    if args.resume and (args.compare or args.out or args.recipe != "fast"):
+        parser.error("--resume takes its recipes, seeds and folder from DIR/learning.json")
     if args.table:
         print(markdown_table(args.table))
         if args.plot:
@@ -478,24 +506,33 @@ def main(argv=None) -> dict:
             plot({"runs": runs, "arch": first["arch"], "modes": first["modes"]}, args.plot)
         return {}
 
-    recipes = args.compare.split(",") if args.compare else [args.recipe]
-    out = args.out or ROOT / "runs" / "learning" / datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
-    out.mkdir(parents=True, exist_ok=True)
-    extra = mode_overrides(args.modes) + list(args.extra)
-    result = {
-        "recipes": recipes,
-        "arch": args.arch,
-        "modes": args.modes,
-        "frames": args.frames,
-        "seeds": args.seeds,
-        "extra_overrides": list(args.extra),
-        "machine": machine(),
-        "eval_every": args.eval_every,
-        "eval_episodes": args.eval_episodes,
-        "commit": commit(),
-        "started": datetime.now(timezone.utc).isoformat(),
-        "runs": [],
-    }
+    if args.resume:
+        out = args.resume
+        result = read_result(out / "learning.json")
+        if args.frames is not None:
+            result["frames"] = args.frames
+        recipes = result["recipes"]
+        extra = mode_overrides(result["modes"]) + list(result["extra_overrides"]) + list(args.extra)
+        result["extra_overrides"] += list(args.extra)
+    else:
+        recipes = args.compare.split(",") if args.compare else [args.recipe]
+        out = args.out or ROOT / "runs" / "learning" / datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+        out.mkdir(parents=True, exist_ok=True)
+        extra = mode_overrides(args.modes) + list(args.extra)
+        result = {
+            "recipes": recipes,
+            "arch": args.arch,
+            "modes": args.modes,
+            "frames": args.frames or DEFAULT_FRAMES,
+            "seeds": args.seeds,
+            "extra_overrides": list(args.extra),
+            "machine": machine(),
+            "eval_every": args.eval_every,
+            "eval_episodes": args.eval_episodes,
+            "commit": commit(),
+            "started": datetime.now(timezone.utc).isoformat(),
+            "runs": [],
+        }
     json_path, png_path = out / "learning.json", out / "learning.png"
 
     def save(_run=None) -> None:
@@ -525,22 +562,25 @@ def main(argv=None) -> dict:
             )
 
     print(
-        f"learning benchmark: {recipes} x seeds {args.seeds}, {args.frames} frames, arch={args.arch}, "
-        f"modes={args.modes!r}, extra={args.extra}; load {result['machine']['loadavg_start']}; out {out}"
+        f"learning benchmark: {recipes} x seeds {result['seeds']}, {result['frames']} frames, arch={result['arch']}, "
+        f"modes={result['modes']!r}, extra={result['extra_overrides']}; load {os.getloadavg()[0]:.1f}; out {out}"
+        + (" (resumed)" if args.resume else "")
     )
-    for seed in args.seeds:
+    previous = {(r["recipe"], r["seed"]): r for r in result["runs"]}
+    for seed in result["seeds"]:
         for recipe in recipes:
             run_one(
                 recipe,
-                args.arch,
-                args.frames,
+                result["arch"],
+                result["frames"],
                 seed,
                 extra,
                 out / f"{recipe}-s{seed}",
                 result["runs"],
                 save,
-                eval_every=args.eval_every,
-                eval_episodes=args.eval_episodes,
+                eval_every=result["eval_every"],
+                eval_episodes=result["eval_episodes"],
+                previous=previous.get((recipe, seed)),
             )
             plot(result, png_path)
     result["machine"]["loadavg_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None

@@ -7,6 +7,8 @@ import json
 import math
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [
     "env.num_envs=4",
@@ -183,3 +185,36 @@ def test_evaluate_unassisted_turns_the_assist_off():
     result = bench.evaluate_unassisted(cfg, actor, episodes=4, seed=0)
     assert set(result) == {"standing"}
     assert result["standing"]["fall_rate"] == 1.0 and result["standing"]["episode_length"] < 120
+
+
+def test_resume_goes_on_from_the_checkpoint_and_extends_the_records(tmp_path, capsys):
+    """--resume DIR --frames N: the runs of DIR/learning.json train on from their checkpoints to
+    the new budget; the records go on where they stopped (frames and wall time monotonic)."""
+    bench = load_benchmark()
+    argv = ["--recipe", "fast", "--frames", "512", "--seeds", "0", "--modes", "standing", "--out", str(tmp_path)]
+    argv += ["--eval-every", "512", "--eval-episodes", "1"]
+    for override in TINY:
+        argv += ["--set", override]
+    bench.main(argv)
+    first = json.loads((tmp_path / "learning.json").read_text())["runs"][0]
+    assert first["complete"] and [r["frames"] for r in first["records"]] == [256, 512]
+    bench.main(["--resume", str(tmp_path), "--frames", "1024"])
+    data = json.loads((tmp_path / "learning.json").read_text())
+    assert data["frames"] == 1024 and len(data["runs"]) == 1
+    run = data["runs"][0]
+    assert run["complete"] and [r["frames"] for r in run["records"]] == [256, 512, 768, 1024]
+    walls = [r["wall_s"] for r in run["records"]]
+    assert walls == sorted(walls)
+    assert [("eval" in r) for r in run["records"]] == [False, True, False, True]  # every 512, not again at 512
+    assert run["resumes"][0]["frames"] == 512 and "resume=true" in run["resumes"][0]["overrides"]
+    assert run["config"]["algo"]["total_frames"] == 1024
+    assert "resumed" in capsys.readouterr().out
+
+
+def test_resume_refuses_a_folder_without_a_record(tmp_path):
+    bench = load_benchmark()
+    with pytest.raises(SystemExit, match="cannot read"):
+        bench.main(["--resume", str(tmp_path)])
+    (tmp_path / "learning.json").write_text("[1]")
+    with pytest.raises(SystemExit, match="not a learning benchmark"):
+        bench.main(["--resume", str(tmp_path)])
