@@ -25,9 +25,10 @@ $(TEST_STAMP): $(STAMP)
 train: $(STAMP)  ## the main job: arch=simple at thesis scale (override with ARGS="arch=locomotion ...")
 	$(BIN)/python -m footsteps.train $(ARGS)
 
-lint: $(STAMP)  ## the lint and format gate (ruff, configured in pyproject.toml); make test runs it first
+lint: $(STAMP)  ## the lint, format and layering gate (ruff, import-linter: pyproject.toml); make test runs it first
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
 
 test: lint $(TEST_STAMP)  ## the lint gate, then the test suite (PYTEST_ARGS="-m slow" for the slow ones)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q $(PYTEST_ARGS)

@@ -60,7 +60,7 @@ def make_config(num_envs: int, workers: int, steps: int, collector: str, threads
 class Contender:
     def __init__(self, name: str, cfg):
         from footsteps.learners import make_policy
-        from footsteps.training.builders import make_env
+        from footsteps.rollouts.env import make_env
         from footsteps.training.collectors import make_collector
 
         self.name, self.cfg = name, cfg

@@ -140,14 +140,14 @@ def thresholds(records: list[dict]) -> dict[str, dict]:
 
 def evaluate_unassisted(cfg, actor, episodes: int, seed: int) -> dict[str, dict]:
     """The policy's deterministic episodes without the balance assist, per walking mode that
-    cfg's planner draws (footsteps.evaluation.modes.mode_config turns the assist off):
+    cfg's planner draws (footsteps.rollouts.modes.mode_config turns the assist off):
     {mode: {episode_length, fall_rate, footsteps_reached, episodes}}."""
     import copy
 
     from footsteps.evaluation.metrics import mode_metrics
-    from footsteps.evaluation.modes import mode_config
-    from footsteps.evaluation.rollout import deterministic_episodes
-    from footsteps.training.builders import make_env
+    from footsteps.rollouts.env import make_env
+    from footsteps.rollouts.modes import mode_config
+    from footsteps.rollouts.rollout import deterministic_episodes
 
     policy = copy.deepcopy(actor).eval()  # training goes on with the original
     out = {}
@@ -215,13 +215,17 @@ def run_one(
 
     cfg, overrides = compose_config(recipe, arch, frames, seed, extra, resume=previous is not None)
     config = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
+    trainer = Trainer(cfg, run_dir)  # a resumed one has read its checkpoint: trainer.frames
     if previous is None:
         run = {"recipe": recipe, "arch": arch, "seed": seed, "overrides": overrides, "config": config, "records": []}
         runs.append(run)
     else:
         run = previous
-        last = run["records"][-1]["frames"] if run["records"] else 0
-        run.setdefault("resumes", []).append({"frames": last, "commit": commit(), "overrides": overrides})
+        # Records past the checkpoint (a run killed between saves) are trained again: cut them.
+        kept = [r for r in run["records"] if r["frames"] <= trainer.frames]
+        resume = {"frames": trainer.frames, "records_cut": len(run["records"]) - len(kept), "commit": commit()}
+        run.setdefault("resumes", []).append({**resume, "overrides": overrides})
+        run["records"] = kept
         run["config"] = config  # only settings that may change on resume differ (resume_check)
     run["complete"] = False
     # A resumed run's clock goes on from its last record; its first window holds only new batches.
@@ -266,7 +270,6 @@ def run_one(
         run["records"].append(row)
         on_update(run)
 
-    trainer = Trainer(cfg, run_dir)
     try:
         with StopRequest() as stop:
             trainer.train(stop, on_batch=record)

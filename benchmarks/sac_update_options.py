@@ -87,7 +87,7 @@ def fill(learner, n: int) -> None:
 class LearnerStep:
     def __init__(self, name, overrides, env_cache):
         from footsteps.learners import make_learner
-        from footsteps.training.builders import make_env
+        from footsteps.rollouts.env import make_env
 
         self.name = name
         cfg = sac_config(overrides)

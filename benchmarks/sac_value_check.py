@@ -55,10 +55,10 @@ def main(argv=None) -> list[dict]:
 
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+    from footsteps.checkpoint import checkpoint_entry, load_checkpoint
     from footsteps.evaluation.runs import config_from_dict
     from footsteps.learners import make_learner
-    from footsteps.training.builders import make_env
-    from footsteps.training.checkpoint import checkpoint_entry, load_checkpoint
+    from footsteps.rollouts.env import make_env
 
     torch.set_num_threads(1)
     state = load_checkpoint(args.checkpoint)

@@ -418,7 +418,7 @@ def run_sac(args) -> None:
     from torchrl.collectors import Collector
 
     from footsteps.learners import make_learner
-    from footsteps.training.builders import make_env
+    from footsteps.rollouts.env import make_env
 
     torch.set_num_threads(args.torch_threads)
     with tempfile.TemporaryDirectory(prefix="train_throughput_sac_") as tmp:

@@ -152,6 +152,11 @@ class LoggerConfig:
     video_every: int = 10_000_000
     video_mode: str = "forward"
 
+    def wandb_group(self, run_name: str) -> str:
+        """The wandb group of a run: `group` (a sweep's name in a multirun), else the run's own
+        name, so that its evaluation runs (job_type=eval) join it."""
+        return self.group or run_name
+
 
 @dataclass
 class Config:

@@ -266,62 +266,98 @@ def device_problems(device: Any) -> list[str]:
     return []
 
 
-def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
-    """Every out-of-range value of `cfg` (a footsteps Config, a DictConfig or a dict of one), as
-    sentences. `fps`: the frames per second measured for this run, for the ETA of a too-long run."""
-    cfg = _as_plain(cfg)
-    problems = []
+class _Lookup:
+    """A plain config's settings by dotted key; a key absent or left MISSING ('???') is missing."""
 
-    def missing(key: str) -> bool:
+    def __init__(self, cfg: Any) -> None:
+        self.cfg = cfg
+
+    def missing(self, key: str) -> bool:
         try:
-            value = _select(cfg, key)
+            value = _select(self.cfg, key)
             return value == "???"
         except (AttributeError, KeyError, TypeError):
             return True
 
-    def get(key: str, default: Any = None) -> Any:
-        return default if missing(key) else _select(cfg, key)
+    def get(self, key: str, default: Any = None) -> Any:
+        return default if self.missing(key) else _select(self.cfg, key)
 
-    non_finite = [
-        k for k, v in _leaves(cfg) if isinstance(v, float) and not math.isfinite(v) and not _inf_allowed(k, v)
-    ]
-    problems += [f"{k}={_select_leaf(cfg, k)!r} is not a finite number" for k in non_finite]
+
+def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
+    """Every out-of-range value of `cfg` (a footsteps Config, a DictConfig or a dict of one), as
+    sentences. `fps`: the frames per second measured for this run, for the ETA of a too-long run."""
+    look = _Lookup(_as_plain(cfg))
+    non_finite = _non_finite_keys(look.cfg)
+    problems = [f"{k}={_select_leaf(look.cfg, k)!r} is not a finite number" for k in non_finite]
     bad_keys = set(non_finite)
+    algo_name = look.get("algo.name", "ppo")
+    problems += _algo_range_problems(look, algo_name, bad_keys)
+    problems += _total_frames_problems(look.get("algo.total_frames"), fps)
+    problems += _learner_problems(look, algo_name)
+    problems += _network_problems(look)
+    problems += _observation_key_problems(look.get("env.observation_keys"))
+    problems += _run_option_problems(look)
+    problems += _section_problems(look, bad_keys, earlier=problems)
+    problems += _ramp_problems(look.get("reward.terms"))
+    problems += _cross_field_problems(look, algo_name)
+    problems += _action_option_problems(look.get)
+    return problems
 
-    algo_name = get("algo.name", "ppo")
+
+def _non_finite_keys(cfg: Any) -> list[str]:
+    """Keys of NaN or infinite values, but for the frame thresholds that may be +inf (never)."""
+    return [k for k, v in _leaves(cfg) if isinstance(v, float) and not math.isfinite(v) and not _inf_allowed(k, v)]
+
+
+def _algo_range_problems(look: _Lookup, algo_name: Any, bad_keys: set[str]) -> list[str]:
+    """algo.name, then each setting of every learner and of this one's own table out of its range."""
+    problems = []
     if algo_name not in ALGOS:
         problems.append(f"algo.name={algo_name!r} is not one of {list(ALGOS)}")
     ranges = dict(_RANGES)
     ranges.update(_PPO_RANGES if algo_name == "ppo" else _SAC_RANGES if algo_name == "sac" else {})
     for key, (ok, valid) in ranges.items():
-        if missing(key) or key in bad_keys:
-            continue
-        value = _select(cfg, key)
+        if look.missing(key) or key in bad_keys:
+            continue  # a non-finite value is named once, as such
+        value = _select(look.cfg, key)
         if not ok(value):
             problems.append(f"{key}={value!r} is out of range: it must be {valid}")
+    return problems
 
-    total = get("algo.total_frames")
-    if _POSITIVE_INT[0](total) and total > MAX_TOTAL_FRAMES:
-        speed = fps if _finite(fps) and fps > 0 else REFERENCE_FPS
-        measured = "the speed measured in this run folder" if speed is fps else "a typical CPU run's speed"
-        problems.append(
-            f"algo.total_frames={total:g} is above the bound of {MAX_TOTAL_FRAMES:g}: at "
-            f"{speed:,.0f} frames/s ({measured}) it would take {_duration(total / speed)}; "
-            "give a number of frames the run can reach"
-        )
 
+def _total_frames_problems(total: Any, fps: float | None) -> list[str]:
+    """A total_frames no run reaches, with how long it would take at this run's (or a typical) speed."""
+    if not (_POSITIVE_INT[0](total) and total > MAX_TOTAL_FRAMES):
+        return []
+    speed = fps if _finite(fps) and fps > 0 else REFERENCE_FPS
+    measured = "the speed measured in this run folder" if speed is fps else "a typical CPU run's speed"
+    return [
+        f"algo.total_frames={total:g} is above the bound of {MAX_TOTAL_FRAMES:g}: at "
+        f"{speed:,.0f} frames/s ({measured}) it would take {_duration(total / speed)}; "
+        "give a number of frames the run can reach"
+    ]
+
+
+def _learner_problems(look: _Lookup, algo_name: Any) -> list[str]:
+    """The choices only one learner has: PPO's target_kl and lr_schedule, SAC's variant and critic."""
+    if algo_name == "sac":
+        return _sac_problems(look.get)
+    problems = []
     if algo_name == "ppo":
-        target_kl = get("algo.target_kl")
+        target_kl = look.get("algo.target_kl")
         if target_kl is not None and not _POSITIVE[0](target_kl):
             problems.append(
                 f"algo.target_kl={target_kl!r} is out of range: it must be > 0, or null to train every epoch"
             )
-        if not missing("algo.lr_schedule") and get("algo.lr_schedule") not in LR_SCHEDULES:
-            problems.append(f"algo.lr_schedule={get('algo.lr_schedule')!r} is not one of {list(LR_SCHEDULES)}")
-    elif algo_name == "sac":
-        problems += _sac_problems(get)
+        if not look.missing("algo.lr_schedule") and look.get("algo.lr_schedule") not in LR_SCHEDULES:
+            problems.append(f"algo.lr_schedule={look.get('algo.lr_schedule')!r} is not one of {list(LR_SCHEDULES)}")
+    return problems
 
-    sizes = get("algo.hidden_sizes")
+
+def _network_problems(look: _Lookup) -> list[str]:
+    """The policy network: its layer widths, the arch and its action options, the activation."""
+    problems = []
+    sizes = look.get("algo.hidden_sizes")
     if sizes is not None:
         sizes = list(sizes)
         if not sizes or not all(_POSITIVE_INT[0](s) for s in sizes):
@@ -332,58 +368,78 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
 
     from footsteps.envs.factory import ACTION_OFFSETS
 
-    if not missing("arch.action_offset") and get("arch.action_offset") not in ACTION_OFFSETS:
-        problems.append(f"arch.action_offset={get('arch.action_offset')!r} is not one of {list(ACTION_OFFSETS)}")
+    if not look.missing("arch.action_offset") and look.get("arch.action_offset") not in ACTION_OFFSETS:
+        problems.append(f"arch.action_offset={look.get('arch.action_offset')!r} is not one of {list(ACTION_OFFSETS)}")
     try:
         from footsteps.envs.transforms import ACTION_MAPS
     except ImportError:  # pragma: no cover - before arch.action_map
         ACTION_MAPS = None
-    if ACTION_MAPS is not None and not missing("arch.action_map") and get("arch.action_map") not in ACTION_MAPS:
-        problems.append(f"arch.action_map={get('arch.action_map')!r} is not one of {list(ACTION_MAPS)}")
-    if not missing("arch.name") and get("arch.name") not in ARCHS:
-        problems.append(f"arch.name={get('arch.name')!r} is not one of {list(ARCHS)}")
+    if (
+        ACTION_MAPS is not None
+        and not look.missing("arch.action_map")
+        and look.get("arch.action_map") not in ACTION_MAPS
+    ):
+        problems.append(f"arch.action_map={look.get('arch.action_map')!r} is not one of {list(ACTION_MAPS)}")
+    if not look.missing("arch.name") and look.get("arch.name") not in ARCHS:
+        problems.append(f"arch.name={look.get('arch.name')!r} is not one of {list(ARCHS)}")
 
     from footsteps.learners.ppo.models import ACTIVATIONS
 
-    activation = get("algo.activation")
+    activation = look.get("algo.activation")
     if activation is not None and activation not in ACTIVATIONS:
         problems.append(f"algo.activation={activation!r} is not one of {sorted(ACTIVATIONS)}")
+    return problems
 
+
+def _observation_key_problems(keys: Any) -> list[str]:
+    """env.observation_keys: known keys, at least one, none twice."""
     from footsteps.sim.model import WALKER_OBSERVABLES
 
     valid_keys = [*WALKER_OBSERVABLES, "clock", "footsteps"]
-    keys = get("env.observation_keys")
-    if keys is not None:
-        keys = list(keys)
-        unknown = [k for k in keys if k not in valid_keys]
-        if unknown or not keys or len(set(keys)) != len(keys):
-            what = f"has unknown keys {unknown}" if unknown else "is empty" if not keys else "repeats a key"
-            problems.append(f"env.observation_keys={keys!r} {what}: choose from {valid_keys}")
+    if keys is None:
+        return []
+    keys = list(keys)
+    unknown = [k for k in keys if k not in valid_keys]
+    if not (unknown or not keys or len(set(keys)) != len(keys)):
+        return []
+    what = f"has unknown keys {unknown}" if unknown else "is empty" if not keys else "repeats a key"
+    return [f"env.observation_keys={keys!r} {what}: choose from {valid_keys}"]
 
+
+def _run_option_problems(look: _Lookup) -> list[str]:
+    """How the run is carried out: collector and logger backends, video mode, resume, device."""
+    problems = []
     for key, valid in (("collector.backend", COLLECTOR_BACKENDS), ("logger.backend", LOGGER_BACKENDS)):
-        if not missing(key) and get(key) not in valid:
-            problems.append(f"{key} must be one of {valid} (got {get(key)!r})")
-    if not missing("logger.video_mode"):
-        from footsteps.evaluation.schema import EVAL_MODES
+        if not look.missing(key) and look.get(key) not in valid:
+            problems.append(f"{key} must be one of {valid} (got {look.get(key)!r})")
+    if not look.missing("logger.video_mode"):
+        from footsteps.rollouts.modes import EVAL_MODES
 
-        if get("logger.video_mode") not in EVAL_MODES:
+        if look.get("logger.video_mode") not in EVAL_MODES:
             problems.append(
-                f"logger.video_mode={get('logger.video_mode')!r} is not one of "
+                f"logger.video_mode={look.get('logger.video_mode')!r} is not one of "
                 f"{list(EVAL_MODES)} (the evaluation's walking modes)"
             )
-    if not missing("resume") and not any(
-        get("resume") is v or get("resume") == v and type(get("resume")) is type(v) for v in RESUME_VALUES
+    resume = look.get("resume")
+    # `is` first: 1 == True and 0 == False, but resume=1 is not a resume value
+    if not look.missing("resume") and not any(
+        resume is v or resume == v and type(resume) is type(v) for v in RESUME_VALUES
     ):
-        problems.append(f"resume={get('resume')!r} is not one of true, false, force")
-    if not missing("device"):
-        problems += device_problems(get("device"))
+        problems.append(f"resume={resume!r} is not one of true, false, force")
+    if not look.missing("device"):
+        problems += device_problems(look.get("device"))
+    return problems
 
+
+def _section_problems(look: _Lookup, bad_keys: set[str], earlier: list[str]) -> list[str]:
+    """Each section's own checks (those its dataclass runs too), less what was said already."""
     from functools import partial
 
     from footsteps.envs.config import ENV_CHOICES
     from footsteps.task.balance_assist import SCHEDULES
     from footsteps.task.planner import MODES
 
+    problems: list[str] = []
     for key, section in (
         ("env", partial(env_problems, choices=ENV_CHOICES)),
         ("task.planner", partial(planner_problems, modes=MODES)),
@@ -393,25 +449,36 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
         ("task.mode_curriculum", partial(mode_curriculum_problems, modes=MODES)),
         ("task.balance_assist", partial(balance_assist_problems, schedules=SCHEDULES)),
     ):
-        if missing(key):
+        if look.missing(key):
             continue
         try:
-            found = section(_select(cfg, key), key=key)
+            found = section(_select(look.cfg, key), key=key)
         except (AttributeError, KeyError, TypeError):
             continue  # a part left MISSING: Hydra names it
-        problems += [p for p in found if p not in problems and not any(p.startswith(b) for b in bad_keys)]
+        problems += [
+            p for p in found if p not in earlier and p not in problems and not any(p.startswith(b) for b in bad_keys)
+        ]
+    return problems
 
-    terms = get("reward.terms") or {}
-    for name, term in dict(terms).items():
+
+def _ramp_problems(terms: Any) -> list[str]:
+    """reward.terms.<name>.ramp_frames, where set: an integer >= 0."""
+    problems = []
+    for name, term in dict(terms or {}).items():
         ramp = _get(term, "ramp_frames", None)
         if ramp is not None and not _NON_NEGATIVE_INT[0](ramp):
             problems.append(f"reward.terms.{name}.ramp_frames={ramp!r} is out of range: it must be an integer >= 0")
+    return problems
 
+
+def _cross_field_problems(look: _Lookup, algo_name: Any) -> list[str]:
+    """Settings that each pass alone but not together: the assist's schedule and the collector, batch sizes."""
+    problems = []
     if (
-        not missing("task.balance_assist.schedule")
-        and not missing("collector.backend")
-        and get("task.balance_assist.schedule") == "success"
-        and get("collector.backend") != "direct"
+        not look.missing("task.balance_assist.schedule")
+        and not look.missing("collector.backend")
+        and look.get("task.balance_assist.schedule") == "success"
+        and look.get("collector.backend") != "direct"
     ):
         problems.append(
             "task.balance_assist.schedule=success needs collector=direct: the trainer "
@@ -419,18 +486,17 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
             "schedule=frames with worker collectors"
         )
 
-    fpb, envs = get("algo.frames_per_batch"), get("env.num_envs")
+    fpb, envs, total = look.get("algo.frames_per_batch"), look.get("env.num_envs"), look.get("algo.total_frames")
     if _POSITIVE_INT[0](fpb) and _POSITIVE_INT[0](envs) and fpb % envs:
         problems.append(
             f"algo.frames_per_batch={fpb} must be a multiple of env.num_envs={envs} so "
             "every env contributes whole time steps"
         )
-    mb = get("algo.minibatch_size") if algo_name == "ppo" else None
+    mb = look.get("algo.minibatch_size") if algo_name == "ppo" else None
     if _POSITIVE_INT[0](fpb) and _POSITIVE_INT[0](mb) and (mb > fpb or fpb % mb):
         problems.append(f"algo.minibatch_size={mb} must divide algo.frames_per_batch={fpb}")
     if _POSITIVE_INT[0](fpb) and _POSITIVE_INT[0](total) and total < fpb:
         problems.append(f"algo.total_frames={total} must be at least algo.frames_per_batch={fpb}")
-    problems += _action_option_problems(get)
     return problems
 
 

@@ -154,6 +154,22 @@ def claim_run_folder(run_dir: str | Path, resume=True) -> Path:
     names it and the fix.
     """
     run_dir = Path(run_dir).expanduser()
+    _ensure_folder(run_dir)
+    if is_claimed(run_dir):
+        _check_writable(run_dir)
+        return run_dir
+    try:
+        foreign = _foreign_entries(run_dir)
+    except OSError as err:
+        raise _fs_error(err, run_dir, "list the run folder") from None
+    if foreign and resume != RESUME_FORCE:
+        raise _not_ours_error(run_dir, foreign)
+    _write_marker(run_dir, adopted=bool(foreign))
+    return run_dir
+
+
+def _ensure_folder(run_dir: Path) -> None:
+    """`run_dir` made when missing; refused when it is a file or cannot be looked at."""
     try:
         mode = os.stat(run_dir).st_mode
     except FileNotFoundError:
@@ -170,26 +186,30 @@ def claim_run_folder(run_dir: str | Path, resume=True) -> Path:
             run_dir.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise _fs_error(err, run_dir, "create the run folder") from None
-    if is_claimed(run_dir):
-        if not os.access(run_dir, os.W_OK | os.X_OK):
-            raise _fs_error(
-                PermissionError(errno.EACCES, "permission denied", str(run_dir)), run_dir, "write in the run folder"
-            )
-        return run_dir
-    try:
-        foreign = _foreign_entries(run_dir)
-    except OSError as err:
-        raise _fs_error(err, run_dir, "list the run folder") from None
-    if foreign and resume != RESUME_FORCE:
-        shown = ", ".join(foreign[:12]) + (f", ... ({len(foreign)} in all)" if len(foreign) > 12 else "")
-        raise RunFolderError(
-            errno.EEXIST,
-            f"refusing to train in {run_dir}: it is not empty and was not made by footsteps (no "
-            f"{MARKER_FILE} marker); it holds {shown}. Nothing was written there. Choose another "
-            "run_dir (a new or empty folder), or pass resume=force to adopt this folder as a run "
-            "(a run of a footsteps from before the marker: its checkpoint is resumed; files of the "
-            "same names are replaced)",
+
+
+def _check_writable(run_dir: Path) -> None:
+    if not os.access(run_dir, os.W_OK | os.X_OK):
+        raise _fs_error(
+            PermissionError(errno.EACCES, "permission denied", str(run_dir)), run_dir, "write in the run folder"
         )
+
+
+def _not_ours_error(run_dir: Path, foreign: list[str]) -> RunFolderError:
+    """The refusal of a non-empty folder without the marker, naming (the first of) its files."""
+    shown = ", ".join(foreign[:12]) + (f", ... ({len(foreign)} in all)" if len(foreign) > 12 else "")
+    return RunFolderError(
+        errno.EEXIST,
+        f"refusing to train in {run_dir}: it is not empty and was not made by footsteps (no "
+        f"{MARKER_FILE} marker); it holds {shown}. Nothing was written there. Choose another "
+        "run_dir (a new or empty folder), or pass resume=force to adopt this folder as a run "
+        "(a run of a footsteps from before the marker: its checkpoint is resumed; files of the "
+        "same names are replaced)",
+    )
+
+
+def _write_marker(run_dir: Path, adopted: bool) -> None:
+    """The marker, created exclusively (never through a link); one already there is accepted."""
     try:
         fd = os.open(marker_file(run_dir), os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o644)
         with os.fdopen(fd, "w") as f:
@@ -199,7 +219,7 @@ def claim_run_folder(run_dir: str | Path, resume=True) -> Path:
                     "host": socket.gethostname(),
                     "pid": os.getpid(),
                     "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                    "adopted": bool(foreign),
+                    "adopted": adopted,
                 },
                 f,
             )
@@ -213,4 +233,3 @@ def claim_run_folder(run_dir: str | Path, resume=True) -> Path:
             ) from None
     except OSError as err:
         raise _fs_error(err, run_dir, "write in the run folder") from None
-    return run_dir

@@ -114,7 +114,7 @@ def test_a_faded_assist_applies_no_force():
 
 def test_evaluation_runs_without_the_assist():
     from footsteps.config import Config
-    from footsteps.evaluation.modes import mode_config
+    from footsteps.rollouts.modes import mode_config
 
     cfg = Config()
     cfg.task.balance_assist = BalanceAssist(1000, 200, hold_frames=ALWAYS, end_frames=ALWAYS)

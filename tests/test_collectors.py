@@ -94,7 +94,7 @@ def test_worker_env_counts_curriculum_frames():
     finally:
         env.close()
     # In process (collector=single) the env does not count: the trainer sets it.
-    from footsteps.training.builders import make_env
+    from footsteps.rollouts.env import make_env
 
     env = make_env(cfg, seed=0)
     try:
@@ -129,7 +129,7 @@ def _ray_available() -> bool:
     ],
 )
 def test_training_loop_with_workers(collector, tmp_path, monkeypatch):
-    from footsteps.training.checkpoint import checkpoint_path, load_checkpoint
+    from footsteps.checkpoint import checkpoint_path, load_checkpoint
     from footsteps.training.loop import Trainer
     from footsteps.training.stop import StopRequest
 

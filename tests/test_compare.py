@@ -14,7 +14,7 @@ from footsteps.evaluation.comparison import compare_runs
 from footsteps.evaluation.joints import TABLE_JOINTS
 from footsteps.evaluation.runs import RunError, find_sweep_runs
 from footsteps.evaluation.schema import CompareConfig, EvaluateConfig
-from footsteps.evaluation.testing import smoke_run
+from footsteps.testing import smoke_run
 
 ARCHS = ("simple", "locomotion")
 

@@ -119,7 +119,7 @@ def test_hydra_launcher_options_compose():
 def test_arch_env_action_spec(arch, decoder_checkpoints):
     """Paper-sized models on a 2-env batch: the action box, and a short rollout through it."""
     from footsteps.learners.ppo.builders import make_models
-    from footsteps.training.builders import make_env
+    from footsteps.rollouts.env import make_env
 
     overrides = [f"arch={arch}", "experiment=paper", "env.num_envs=2", "env.num_threads=1"]
     if arch != "simple":

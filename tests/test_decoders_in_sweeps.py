@@ -7,8 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from footsteps.evaluation.testing import compose_train_config
-from footsteps.training.builders import decoder_file, make_decoder
+from footsteps.rollouts.env import decoder_file, make_decoder
+from footsteps.testing import compose_train_config
 from footsteps.training.job_folder import job_folder_name
 
 ROOT = Path(__file__).resolve().parents[1]

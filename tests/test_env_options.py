@@ -53,7 +53,7 @@ def test_a_foot_held_near_t1_advances_only_within_the_radius(distance, advances)
     the foot is held there for more than the dwell time; radius 0.2 m (the configured one)."""
     env = stand_env(num_envs=1, seed=2)
     base = env.base_env
-    assert base.task.targets.radius == 0.2
+    assert base.task_cfg.targets.radius == 0.2
     try:
         td = env.reset()
         dwell = base.dwell_steps

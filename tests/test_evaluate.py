@@ -29,7 +29,7 @@ from footsteps.evaluation.metrics import METRICS, is_finite_metric
 from footsteps.evaluation.pipeline import PLOT_FILES, evaluate_run
 from footsteps.evaluation.runs import RunError
 from footsteps.evaluation.schema import EvaluateConfig
-from footsteps.evaluation.testing import smoke_run
+from footsteps.testing import smoke_run
 
 ROOT = Path(__file__).resolve().parents[1]
 ARCHS = ("simple", "locomotion", "general")
@@ -266,7 +266,7 @@ def test_cli_reports_bad_run_clearly(tmp_path):
 
 
 def make_trace(T=6, terminated=True, reached=3, **kw):
-    from footsteps.evaluation.rollout import EpisodeTrace
+    from footsteps.rollouts.rollout import EpisodeTrace
 
     contact = np.ones((T, 2), dtype=bool)
     contact[1:3, 1] = False  # the right foot swings at steps 1-2 and lands at step 3
@@ -325,7 +325,7 @@ def test_mode_metrics_on_constructed_episodes():
 
 def test_mode_config_sets_every_mode_probability():
     from footsteps.config import Config
-    from footsteps.evaluation.modes import mode_config
+    from footsteps.rollouts.modes import mode_config
     from footsteps.task.planner import MODES
 
     base = Config()

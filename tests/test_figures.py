@@ -78,7 +78,7 @@ def test_bar_labels_show_zero_bars(tmp_path):
 
 
 def test_video_overlay_text_and_drawing():
-    from footsteps.evaluation.video import draw_overlay, overlay_text
+    from footsteps.rollouts.video import draw_overlay, overlay_text
     from footsteps.task.planner import PLAN_MODES
 
     output = TensorDict(

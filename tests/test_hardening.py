@@ -26,16 +26,16 @@ import pytest
 import torch
 from wandb_records import history, offline_runs, wait_for_step
 
-from footsteps.config_checks import ConfigError, check_config
-from footsteps.evaluation.testing import compose_train_config
-from footsteps.run_folder import LOCK_FILE as LOCK_NAME
-from footsteps.safe_files import UnsafeFileError
-from footsteps.training.checkpoint import (
+from footsteps.checkpoint import (
     CheckpointDiskFullError,
     checkpoint_path,
     load_checkpoint,
     save_checkpoint,
 )
+from footsteps.config_checks import ConfigError, check_config
+from footsteps.run_folder import LOCK_FILE as LOCK_NAME
+from footsteps.safe_files import UnsafeFileError
+from footsteps.testing import compose_train_config
 from footsteps.training.run_lock import RunFolderBusyError, RunLock
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -547,7 +547,7 @@ def test_evaluation_is_logged_at_the_runs_frames(trained, tmp_path):
 
 def test_decoder_setting_that_names_a_directory(tmp_path):
     from footsteps.decoders import DecoderCheckpointError
-    from footsteps.training.builders import make_decoder
+    from footsteps.rollouts.env import make_decoder
 
     folder = tmp_path / "decoders"
     folder.mkdir()

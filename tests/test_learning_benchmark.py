@@ -156,7 +156,7 @@ def test_evaluate_unassisted_turns_the_assist_off():
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from footsteps.learners.ppo.builders import make_models
-    from footsteps.training.builders import make_env
+    from footsteps.rollouts.env import make_env
 
     bench = load_benchmark()
     cfg, _ = bench.compose_config(

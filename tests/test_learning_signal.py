@@ -302,7 +302,7 @@ def test_one_ppo_update_raises_positive_and_lowers_negative_advantage_actions(tm
 def test_kl_adaptive_lr_follows_the_kl_of_each_step(tmp_path, desired_kl, moves):
     """rsl_rl's schedule: every minibatch step whose KL is above 2 x desired divides the lr by
     1.5, below desired / 2 multiplies it; the lr is logged and kept in the checkpoint."""
-    from footsteps.training.checkpoint import load_checkpoint
+    from footsteps.checkpoint import load_checkpoint
 
     trainer, data, _ = _trainer_and_batch(
         tmp_path, "algo.lr_schedule=kl_adaptive", f"algo.desired_kl={desired_kl}", "algo.epochs=3"

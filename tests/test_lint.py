@@ -1,8 +1,10 @@
-"""The lint gate (`make lint`, which `make test` and so CI run first): ruff with the project's
-pyproject.toml passes on the repository and fails on a file with a lint or format error."""
+"""The lint gate (`make lint`, which `make test` and so CI run first): ruff and import-linter with
+the project's pyproject.toml pass on the repository, and fail on a file with a lint or format
+error and on an import that goes up the layers."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -46,3 +48,29 @@ def test_the_gate_fails_on_an_error(tmp_path, source, command, rule):
     result = ruff(*args, cwd=tmp_path)
     assert result.returncode != 0
     assert rule in result.stdout + result.stderr
+
+
+def lint_imports(cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
+    exe = shutil.which("lint-imports", path=str(Path(sys.executable).parent)) or shutil.which("lint-imports")
+    if exe is None:
+        pytest.fail("import-linter is not installed: pip install -e '.[test]' (the lint gate needs it)")
+    return subprocess.run([exe], cwd=cwd, capture_output=True, text=True, timeout=300, env=env)
+
+
+def test_the_layers_contract_holds():
+    result = lint_imports(ROOT)
+    assert result.returncode == 0, result.stdout[-3000:]
+    assert "footsteps layers KEPT" in result.stdout
+
+
+def test_the_layers_contract_fails_on_an_upward_import(tmp_path):
+    """A copy of the package where the physics (footsteps.sim, near the bottom) imports the
+    trainer: the same contract (pyproject.toml) is broken, and the report names the import."""
+    shutil.copytree(ROOT / "footsteps", tmp_path / "footsteps", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    model = tmp_path / "footsteps" / "sim" / "model.py"
+    model.write_text(model.read_text() + "\n\ndef _upward():\n    import footsteps.training.loop  # noqa: F401\n")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}  # the copy, not the installed package
+    result = lint_imports(tmp_path, env)
+    assert result.returncode != 0
+    assert "BROKEN" in result.stdout and "footsteps.sim.model -> footsteps.training.loop" in result.stdout

@@ -38,7 +38,7 @@ def make_config(*extra):
 
 @pytest.fixture(scope="module")
 def env():
-    from footsteps.training.builders import make_env
+    from footsteps.rollouts.env import make_env
 
     env = make_env(make_config(), seed=0)
     yield env

@@ -22,8 +22,8 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from footsteps.checkpoint import checkpoint_path, load_checkpoint, save_checkpoint
 from footsteps.config import register_configs
-from footsteps.training.checkpoint import checkpoint_path, load_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"

@@ -22,9 +22,9 @@ from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase, StepCounter, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from footsteps.checkpoint import CheckpointError
 from footsteps.config import register_configs
 from footsteps.learners import make_learner, make_policy
-from footsteps.training.checkpoint import CheckpointError
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 register_configs()
@@ -443,7 +443,7 @@ def test_unsupported_settings_are_clear_errors(overrides, match):
 
 @pytest.mark.parametrize("arch,variant,critic", [("simple", "sac", "simba"), ("locomotion", "crossq", "batchrenorm")])
 def test_each_arch_builds_and_updates_through_make_env(tmp_path, arch, variant, critic):
-    from footsteps.training.builders import make_env
+    from footsteps.rollouts.env import make_env
 
     overrides = [
         f"arch={arch}",

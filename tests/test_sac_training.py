@@ -17,8 +17,8 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from footsteps.checkpoint import checkpoint_path, load_checkpoint
 from footsteps.config import register_configs
-from footsteps.training.checkpoint import checkpoint_path, load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -62,8 +62,8 @@ def arch_overrides(arch: str, root: Path) -> list[str]:
 @pytest.mark.parametrize("arch, variant", [("simple", "sac"), ("locomotion", "crossq"), ("general", "sac")])
 def test_every_arch_trains_with_sac_and_its_policy_evaluates(tmp_path, arch, variant):
     from footsteps.learners import make_policy
+    from footsteps.rollouts.env import make_env
     from footsteps.train import run_training
-    from footsteps.training.builders import make_env
 
     extra = ["algo.variant=crossq", "algo.critic_type=batchrenorm"] if variant == "crossq" else []
     cfg = make_config([*SMALL, *arch_overrides(arch, tmp_path), "algo.total_frames=384", *extra])

@@ -41,7 +41,7 @@ def test_specs_hold_for_resets_and_steps(env):
     check_env_specs(env, seed=None)
     spec = env.observation_spec["task"]
     assert set(spec.keys()) == set(TASK_STATE)
-    assert spec["plan"].shape == (3, env.task.planner.num_steps, 4)
+    assert spec["plan"].shape == (3, env.task_cfg.planner.num_steps, 4)
 
 
 def test_the_task_state_is_the_state_the_rewards_scored(env):
@@ -81,18 +81,18 @@ def test_the_task_state_is_the_state_the_rewards_scored(env):
 
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory):
-    from footsteps.evaluation.testing import smoke_run
+    from footsteps.testing import smoke_run
 
     return smoke_run(tmp_path_factory.getbasetemp() / "eval_runs" / "simple", "simple")
 
 
 def test_table_8_1_and_fig_8_3_from_a_plain_rollout_equal_the_pipelines(trained_run):
     from footsteps.evaluation.joints import TABLE_JOINTS, joint_extremes
-    from footsteps.evaluation.modes import mode_config
-    from footsteps.evaluation.rollout import rollout_mode
+    from footsteps.evaluation.policy_episodes import rollout_mode
     from footsteps.evaluation.runs import load_run
     from footsteps.learners.ppo.builders import make_models
-    from footsteps.training.builders import make_env
+    from footsteps.rollouts.env import make_env
+    from footsteps.rollouts.modes import mode_config
 
     run = load_run(trained_run)
     episodes, max_steps = 2, 30
@@ -139,7 +139,7 @@ def test_pixel_render_transform_and_video_recorder_record_the_env(tmp_path):
     from torchrl.record import PixelRenderTransform, VideoRecorder
 
     from footsteps.envs.render import RenderUnavailable
-    from footsteps.evaluation.video import Mp4Sink
+    from footsteps.rollouts.video import Mp4Sink
 
     base = FootstepEnv(EnvConfig(num_envs=2, num_threads=1), seed=1)
     try:

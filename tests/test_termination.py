@@ -122,3 +122,40 @@ def test_self_collision_pair_set_by_tree_distance():
     assert not distal[~hm.walker_geom].any()  # only walker geoms
     np.testing.assert_array_equal(every, every.T)
     np.testing.assert_array_equal(distal, distal.T)
+
+
+def test_episode_sums_of_each_reward_term_over_the_ended_episodes():
+    """The built env sums each reward term over an episode (RewardSum, reset with it); the batch
+    statistics average those sums over the episodes that ended, and at the thesis weights the
+    weighted sums add up to the return."""
+    from footsteps.rollouts.env import make_env
+    from footsteps.testing import compose_train_config
+    from footsteps.training.loop import episode_metrics
+
+    cfg = compose_train_config(["experiment=smoke", "env.num_envs=2", "env.termination.max_steps=25"])
+    env = make_env(cfg, seed=0)
+    try:
+        data = env.rollout(60, break_when_any_done=False)
+    finally:
+        env.close()
+    nxt = data["next"]
+    done = nxt["done"].squeeze(-1)
+    assert done.sum() >= 2  # each env ended at least one episode (truncated at 25 steps if not earlier)
+    expected = {}
+    for name in nxt["reward_terms"].keys():
+        per_step = nxt["reward_terms", name].squeeze(-1)
+        sums = []
+        for env_index in range(2):
+            start = 0
+            for end in done[env_index].nonzero().flatten().tolist():
+                sums.append(float(per_step[env_index, start : end + 1].sum()))
+                start = end + 1
+        expected[name] = sum(sums) / len(sums)
+    stats = episode_stats(data, max_steps=25)
+    metrics = episode_metrics(data, max_steps=25)
+    for name, value in expected.items():
+        assert math.isclose(stats[f"episode_reward_terms/{name}"], value, rel_tol=1e-4, abs_tol=1e-5)
+        assert metrics[f"train/episode_reward_terms/{name}"] == stats[f"episode_reward_terms/{name}"]
+    weights = {name: term.weight for name, term in cfg.reward.terms.items()}
+    weighted = sum(weights[name] * stats[f"episode_reward_terms/{name}"] for name in expected)
+    assert math.isclose(weighted, stats["episode_reward"], rel_tol=1e-4)

@@ -105,7 +105,7 @@ def kl_run(tmp_path_factory):
 
 
 def checkpoint(run):
-    from footsteps.training.checkpoint import checkpoint_path, load_checkpoint
+    from footsteps.checkpoint import checkpoint_path, load_checkpoint
 
     return load_checkpoint(checkpoint_path(run["dir"]))
 

@@ -25,12 +25,7 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from footsteps.config_checks import ConfigError, config_problems, unknown_keys
-from footsteps.evaluation.testing import compose_train_config
-from footsteps.run_folder import LOCK_FILE as LOCK_NAME
-from footsteps.run_folder import MARKER_FILE, RunFolderError, claim_run_folder
-from footsteps.safe_files import UnsafeFileError, confined_path, load_yaml_bounded, read_csv_table
-from footsteps.training.checkpoint import (
+from footsteps.checkpoint import (
     CheckpointError,
     checkpoint_path,
     load_checkpoint,
@@ -38,6 +33,11 @@ from footsteps.training.checkpoint import (
     rng_state,
     save_checkpoint,
 )
+from footsteps.config_checks import ConfigError, config_problems, unknown_keys
+from footsteps.run_folder import LOCK_FILE as LOCK_NAME
+from footsteps.run_folder import MARKER_FILE, RunFolderError, claim_run_folder
+from footsteps.safe_files import UnsafeFileError, confined_path, load_yaml_bounded, read_csv_table
+from footsteps.testing import compose_train_config
 from footsteps.training.run_lock import RunFolderBusyError, RunLock
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -515,7 +515,7 @@ def test_a_damaged_checkpoint_is_one_clear_error(tmp_path, cfg, change, said):
 
 
 def test_a_checkpoint_missing_an_entry(tmp_path, cfg):
-    from footsteps.training.checkpoint import checkpoint_entry
+    from footsteps.checkpoint import checkpoint_entry
 
     state = checkpoint_state(cfg)
     del state["rng"]
@@ -705,7 +705,7 @@ def test_full_error_shows_the_traceback(tmp_path):
 
 
 def test_a_learner_load_that_fails_is_one_clear_error(tmp_path):
-    from footsteps.training.checkpoint import checked_load
+    from footsteps.checkpoint import checked_load
 
     path = tmp_path / "checkpoint.pt"
     state = {"critic": {}}  # no "optimizer": what a learner's load_state_dict meets

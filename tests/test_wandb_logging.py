@@ -16,9 +16,9 @@ import sys
 import pytest
 from wandb_records import history, offline_runs, run_info, wait_for_step
 
-from footsteps.evaluation.testing import compose_train_config
+from footsteps.checkpoint import checkpoint_path, load_checkpoint
 from footsteps.run_folder import training_video_file
-from footsteps.training.checkpoint import checkpoint_path, load_checkpoint
+from footsteps.testing import compose_train_config
 
 FPB, UPDATES = 256, 2
 TOTAL = FPB * UPDATES

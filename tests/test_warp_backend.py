@@ -94,8 +94,8 @@ def test_the_balance_assist_pushes_the_same_on_both_backends(warp_env):
     assist = BalanceAssist(1000, 200, hold_frames=math.inf, end_frames=math.inf)
     task = dataclasses.replace(TASK, balance_assist=assist)
     cpu_env = FootstepEnv(EnvConfig(num_envs=NUM_ENVS), task=task, seed=SEED)
-    plain = warp_env.task
-    warp_env.task = task
+    plain = warp_env.task_cfg
+    warp_env.task_cfg = task
     try:
         warp_env.set_seed(SEED)
         tds = {"mujoco": cpu_env.reset(), "warp": warp_env.reset()}
@@ -112,11 +112,11 @@ def test_the_balance_assist_pushes_the_same_on_both_backends(warp_env):
         for key in ("body_height", "joints_pos", "sensors_velocimeter"):
             a, b = tds["warp"][key].double(), tds["mujoco"][key].double()
             assert (a - b).abs().max().item() / max(1.0, b.abs().max().item()) <= PARITY_TOLERANCE, key
-        warp_env.task = plain
+        warp_env.task_cfg = plain
         warp_env.step(tds["warp"].clone().set("action", action))
         assert not warp_env.physics.tensors["xfrc_applied"].any()
     finally:
-        warp_env.task = plain
+        warp_env.task_cfg = plain
         cpu_env.close()
 
 

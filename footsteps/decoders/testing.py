@@ -127,16 +127,28 @@ def make_checkpoint_dict(
     seed: int = 0,
 ) -> dict:
     """A Lightning checkpoint dict shaped like NpmpPolicy's (call inside fake_mocapact_modules)."""
-    rng = np.random.default_rng(seed)
+    obs_rms = _observation_statistics(fakes, np.random.default_rng(seed))
+    hyper_parameters = _hyper_parameters(fakes, obs_rms, embed_size, hidden_sizes, layer_norm, activation_fn)
+    state_dict = _policy_weights(embed_size, hidden_sizes, layer_norm, torch.Generator().manual_seed(seed))
+    return _lightning_checkpoint(state_dict, hyper_parameters)
+
+
+def _observation_statistics(fakes, rng: np.random.Generator) -> dict:
+    """The features extractor's RunningMeanStd per observable (decoder's and the others)."""
+    return {key: _running_mean_std(fakes, size, rng) for key, size in DECODER_OBSERVABLES + _OTHER_OBSERVABLES}
+
+
+def _hyper_parameters(fakes, obs_rms: dict, embed_size, hidden_sizes, layer_norm, activation_fn) -> dict:
+    """NpmpPolicy's saved hyper-parameters: its spaces, observables, sizes and training settings."""
     observables = DECODER_OBSERVABLES + _OTHER_OBSERVABLES
-    obs_rms = {key: _running_mean_std(fakes, size, rng) for key, size in observables}
+    # One ConfigDict, referenced twice, as the released pickle has it.
     observable_keys = fakes.ConfigDict(
         {
             "ref_encoder": tuple(k for k, _ in DECODER_OBSERVABLES) + tuple(k for k, _ in _OTHER_OBSERVABLES),
             "decoder": tuple(k for k, _ in DECODER_OBSERVABLES),
         }
     )
-    hyper_parameters = {
+    return {
         "observation_space": fakes.Dict({key: fakes.Box(-np.inf, np.inf, (size,)) for key, size in observables}),
         "action_space": fakes.Box(-1.0, 1.0, (ACTION_SIZE,)),
         "observables": observable_keys,
@@ -162,13 +174,10 @@ def make_checkpoint_dict(
         "optimizer_scheduler_class": None,
         "optimizer_scheduler_kwargs": None,
     }
-    generator = torch.Generator().manual_seed(seed)
-    state_dict = OrderedDict()
-    state_dict.update(_encoder_weights(embed_size, generator))
-    proprio = sum(size for _, size in DECODER_OBSERVABLES)
-    state_dict.update(
-        _mlp_weights("action_decoder", proprio + embed_size, hidden_sizes, ACTION_SIZE, layer_norm, generator)
-    )
+
+
+def _lightning_checkpoint(state_dict: OrderedDict, hyper_parameters: dict) -> dict:
+    """The weights and hyper-parameters in PyTorch Lightning 1.6's checkpoint, with its training records."""
     return {
         "epoch": 3,
         "global_step": 1000,
@@ -202,6 +211,17 @@ def _running_mean_std(fakes, size: int, rng: np.random.Generator):
     rms.var = rng.uniform(0.05, 3.0, size=size).astype(np.float32)
     rms.count = np.float64(1.5e6)
     return rms
+
+
+def _policy_weights(embed_size, hidden_sizes, layer_norm, generator: torch.Generator) -> OrderedDict:
+    """The state dict: the reference encoder's weights, then the action decoder's."""
+    state_dict = OrderedDict()
+    state_dict.update(_encoder_weights(embed_size, generator))
+    proprio = sum(size for _, size in DECODER_OBSERVABLES)
+    state_dict.update(
+        _mlp_weights("action_decoder", proprio + embed_size, hidden_sizes, ACTION_SIZE, layer_norm, generator)
+    )
+    return state_dict
 
 
 def _encoder_weights(embed_size: int, generator: torch.Generator) -> dict[str, torch.Tensor]:

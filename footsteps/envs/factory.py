@@ -37,17 +37,47 @@ def make_env(
     action_scale: float = 1.0,
     action_map: str = "affine",
 ) -> TransformedEnv:
-    """FootstepEnv + WeightedRewardSum (+ LowLevelDecoder) + ObservationAssembly.
+    """FootstepEnv + (LowLevelDecoder) + (JointTargetAffine) + WeightedRewardSum + ObservationAssembly.
 
-    The decoder is an action transform: the policy's action is its latent, and the decoder
-    reads the raw observation entries, which the assembly keeps in the tensordict.
-    `action_offset` / `action_scale` (arch=simple only): joint target = offset + scale * action,
-    offset "zero" (mid-range targets) or "stand" (the stand pose's targets); `action_map`
-    "affine" (that line, clipped) or "asymmetric" (each side of the offset scaled up to its own
-    joint limit: footsteps.envs.transforms.JointTargetAffine).
+    The transforms run in that order. The decoder is an action transform: the policy's action
+    is its latent, and the decoder reads the raw observation entries, which the assembly keeps
+    in the tensordict. `action_offset` / `action_scale` (arch=simple only): joint target =
+    offset + scale * action, offset "zero" (mid-range targets) or "stand" (the stand pose's
+    targets); `action_map` "affine" (that line, clipped) or "asymmetric" (each side of the offset
+    scaled up to its own joint limit: footsteps.envs.transforms.JointTargetAffine).
     A reward term with params.mean_action (arch=simple only) reads the policy's mean action,
     mapped the same way; ramped term weights (reward.terms.<name>.ramp_frames) follow the base
     env's curriculum_frames.
+
+    Args:
+        env: the env section (num_envs, backend, timesteps, observation_keys, ...); None:
+            EnvConfig(), the thesis's defaults.
+        task: the task section (planner, phase, targets, curricula); None: TaskConfig().
+        reward: the reward terms' weights, params and ramps; None: RewardConfig(), the thesis's.
+        decoder: a LowLevelDecoder (footsteps.rollouts.env.make_decoder) for the latent archs;
+            None: the policy's action is the 56 joint targets.
+        seed: seeds the per-simulation random streams (None: fresh OS entropy).
+        device: the torch device of the env's tensors (and of the physics with env.backend=warp).
+        action_offset: "zero" | "stand", the joint targets a zero action gives (arch=simple).
+        action_scale: joint targets per unit of action (arch=simple).
+        action_map: "affine" | "asymmetric" (arch=simple), see above.
+
+    Returns:
+        TransformedEnv over the FootstepEnv (batch size [env.num_envs]). The policy reads
+        "observation" (env.observation_keys concatenated in order; the entries stay) and writes
+        "action": [-1, 1]^56 joint targets, or the decoder's +-max_latent latents. "reward" [N, 1]
+        is the weighted sum of ("reward_terms", name); with a decoder, "decoder_proprio" holds
+        its raw input; with params.mean_action, "loc" is mapped into "action_mean" for the env.
+        JointTargetAffine is left out when the map is the identity (zero, 1.0, affine) and no
+        term reads the mean action.
+
+    Raises:
+        ValueError: `action_offset` or `action_map` is not a known value; a decoder with a
+            non-identity action map or with a params.mean_action term; every reward term has
+            weight 0 or one has unknown keys / params; an invalid env setting (FootstepEnv);
+            action_map=asymmetric with offsets outside [-1, 1].
+        RuntimeError: a cuda `device` without a CUDA GPU, or env.backend=warp without MuJoCo
+            Warp installed (footsteps.sim.backend.make_physics_batch).
     """
     if action_offset not in ACTION_OFFSETS:
         raise ValueError(f"arch.action_offset must be one of {ACTION_OFFSETS} (got {action_offset!r})")

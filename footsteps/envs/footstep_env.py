@@ -84,36 +84,52 @@ class FootstepEnv(EnvBase):
         device: str | torch.device = "cpu",
     ):
         self.cfg = env or EnvConfig()
-        self.task = task or TaskConfig()
+        self.task_cfg = task or TaskConfig()
         self.reward_cfg = reward or RewardConfig()
         n = self.cfg.num_envs
+        self._check_env_config()
+        self.termination = TerminationTerms.from_config(self.cfg.termination)
+        super().__init__(batch_size=torch.Size([n]), device=device)
+        self._camera: FollowCamera | None = None  # made by the first render()
+        self.hm: HumanoidModel = self._build_model()
+        self.stand = load_stand_pose(self.hm, self.cfg.stand_pose)
+        self.rewards = RewardTermSet(self._reward_mapping())  # validates before threads start
+        self.clock = PhaseClock(self.task_cfg.phase, self.cfg.control_timestep)
+        self.starts = EpisodeStarts(self.hm, self.stand, self.task_cfg, self.cfg.randomization, self.clock)
+        self.dwell_steps = seconds_to_steps(self.task_cfg.targets.dwell_time, self.cfg.control_timestep)
+        self.pushes = PushSchedule(self.cfg.randomization, n, self.cfg.control_timestep)
+        self.physics = make_physics_batch(self.hm, self.cfg, self.device)
+        self._bind_task_to_physics()
+        self._init_progress()
+        self._rngs = self._spawn_rngs(seed)
+        self._make_specs()
+
+    # -- construction -----------------------------------------------------------------------
+
+    def _check_env_config(self) -> None:
         if self.cfg.foot_force not in FOOT_FORCE_SOURCES:
             raise ValueError(f"env.foot_force must be one of {FOOT_FORCE_SOURCES} (got {self.cfg.foot_force!r})")
         if self.cfg.orientation_frame not in ORIENTATION_FRAMES:
             raise ValueError(
                 f"env.orientation_frame must be one of {ORIENTATION_FRAMES} (got {self.cfg.orientation_frame!r})"
             )
-        self.termination = TerminationTerms.from_config(self.cfg.termination)
-        super().__init__(batch_size=torch.Size([n]), device=device)
-        self._camera: FollowCamera | None = None  # made by the first render()
-        planner = self.task.planner
-        stair_top = planner.num_steps * self.task.curriculum.max_height + 0.3
-        self.hm: HumanoidModel = build_humanoid_model(
+
+    def _build_model(self) -> HumanoidModel:
+        """The compiled model, with stair boxes tall enough for the highest plan the curriculum makes."""
+        planner = self.task_cfg.planner
+        stair_top = planner.num_steps * self.task_cfg.curriculum.max_height + 0.3
+        return build_humanoid_model(
             physics_timestep=self.cfg.physics_timestep,
             control_timestep=self.cfg.control_timestep,
             num_step_boxes=max_boxes(planner) - 1,
             step_box_size=(planner.stair_tread, planner.stair_width, stair_top),
             platform_size=(planner.platform_length, planner.stair_width, stair_top),
         )
-        self.stand = load_stand_pose(self.hm, self.cfg.stand_pose)
-        self.rewards = RewardTermSet(self._reward_mapping())  # validates before threads start
-        self.clock = PhaseClock(self.task.phase, self.cfg.control_timestep)
-        self.starts = EpisodeStarts(self.hm, self.stand, self.task, self.cfg.randomization, self.clock)
-        self.dwell_steps = seconds_to_steps(self.task.targets.dwell_time, self.cfg.control_timestep)
-        self.pushes = PushSchedule(self.cfg.randomization, n, self.cfg.control_timestep)
-        self.physics = make_physics_batch(self.hm, self.cfg, self.device)
+
+    def _bind_task_to_physics(self) -> None:
+        """The task's constants and episode state, in the physics' array namespace."""
         # The task code runs on the physics' arrays, in their namespace, device and float type.
-        like = self.physics.sim.qpos
+        n, like = self.cfg.num_envs, self.physics.sim.qpos
         self._xp = namespace(like)
         dev = self._task_device = self.physics.torch_device
         self._index = ModelIndex(self.hm, None if self._xp is np else dev)
@@ -121,7 +137,10 @@ class FootstepEnv(EnvBase):
         self._sole_offset = self._stand_sole_offset()
         self._gear = constant(self.hm.model.actuator_gear[:, 0], like)  # torque = gear * force
         self._body_weight = torch.full((n,), self.hm.body_weight, dtype=torch.float32, device=dev)
-        self.episode = EpisodeState.empty(n, planner.num_steps, self.hm.num_actuators, like)
+        self.episode = EpisodeState.empty(n, self.task_cfg.planner.num_steps, self.hm.num_actuators, like)
+
+    def _init_progress(self) -> None:
+        """Training progress and counters, before the first step."""
         # Collected frames, which set the stairs height of new plans; the trainer keeps it current.
         self.curriculum_frames = 0
         # task.balance_assist.schedule=success: the scale, set by the trainer after each update
@@ -130,10 +149,6 @@ class FootstepEnv(EnvBase):
         # each step adds frame_scale * num_envs, frame_scale = number of workers.
         self.frame_scale = 0
         self._diverged_total = 0  # an int; on a GPU a tensor there, read only by diverged_count
-        self._rngs = self._spawn_rngs(seed)
-        self._make_specs()
-
-    # -- construction -----------------------------------------------------------------------
 
     def _stand_sole_offset(self) -> float:
         """Height of the foot body origins above the sole when standing (foot -> sole point)."""
@@ -166,7 +181,7 @@ class FootstepEnv(EnvBase):
         cause = lambda: Categorical(2, (n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
         obs["termination"] = Composite({name: cause() for name in TERMINATION_CAUSES}, shape=(n,), device=self.device)
         obs[JOINTS_TORQUE] = Unbounded((n, self.hm.num_actuators), dtype=torch.float32, device=self.device)
-        obs["task"] = task_state_spec(n, self.task.planner.num_steps, self.clock.period, self.device)
+        obs["task"] = task_state_spec(n, self.task_cfg.planner.num_steps, self.clock.period, self.device)
         self.observation_spec = Composite(obs, shape=(n,), device=self.device)
         self.action_spec = Bounded(-1.0, 1.0, (n, self.hm.num_actuators), dtype=torch.float32, device=self.device)
         terms = {name: Unbounded((n, 1), dtype=torch.float32, device=self.device) for name in self.rewards.names}
@@ -227,48 +242,14 @@ class FootstepEnv(EnvBase):
         mean = action if mean is None else self._checked_action(mean)
         self._apply_root_forces()
         self.physics.step(action)
-        ep = self.episode
-        ep.step_count = ep.step_count + 1
-        if self.frame_scale:
-            self.curriculum_frames += self.frame_scale * self.cfg.num_envs
-        ep.phase = self.clock.advance(ep.phase)
-
-        xp, sim, contacts = self._xp, self.physics.sim, self.physics.contacts
-        ep.ground_z = xp.where(xp.isfinite(contacts.ground_z), contacts.ground_z, ep.ground_z)
+        self._advance_clocks()
+        self._track_ground()
         feet = self._sole_points()
-        t1, _ = current_targets(ep.footsteps, ep.index)
-        new_index, ep.dwell, reached = advance_targets(
-            feet,
-            t1[:, :3],
-            ep.index,
-            ep.dwell,
-            ep.footsteps.shape[1],
-            self.task.targets.radius,
-            self.dwell_steps,
-        )
-        # Reaching footstep k makes k + 1 reached; the last one keeps "reaching" while stood on.
-        ep.reached = xp.maximum(ep.reached, xp.where(reached, ep.index + 1, 0))
-        moved = new_index != ep.index
-        ep.index = new_index
-        targets = current_targets(ep.footsteps, ep.index)
-        self._move_markers(moved, targets)
-
+        targets = self._advance_targets(feet)
         obs, task = self._observe(feet, targets)
         terms = self.rewards(self._reward_state(task, action, mean))
-        ep.prev_action = action
-        ep.prev_action_mean = mean
-        ep.prev_torque = sim.sensordata[:, self._index.torque_adr]
-
-        diverged = copy(self.physics.diverged)  # MuJoCo's is rewritten in place
-        state = {
-            "root_height": sim.xpos[:, self.hm.root_body, 2] - ep.ground_z,
-            "root_quat": self._heading_quat(),
-            "self_collision": contacts.self_collision & self.self_collision_terminates,
-            "diverged": diverged,
-            "step_count": ep.step_count,
-        }
-        causes, terminated, truncated = self.termination(state, xp.zeros_like(diverged))
-        self._count_diverged(diverged)
+        self._keep_for_next_step(action, mean)
+        causes, terminated, truncated = self._check_termination()
         return self._output(obs, task, terms, terminated, truncated, causes)
 
     def set_progress(self, frames: int | None = None, assist_level: float | None = None) -> None:
@@ -289,7 +270,7 @@ class FootstepEnv(EnvBase):
     @property
     def balance_assist_scale(self) -> float:
         """The balance assist's strength now, in [0, 1] (task.balance_assist; 0: off)."""
-        return self.task.balance_assist.scale(self.curriculum_frames, self.balance_assist_level)
+        return self.task_cfg.balance_assist.scale(self.curriculum_frames, self.balance_assist_level)
 
     @property
     def diverged_count(self) -> int:
@@ -301,6 +282,67 @@ class FootstepEnv(EnvBase):
         (arch.action_offset=stand; footsteps/sim/stand_hold.py)."""
         qpos = self.starts.pose_qpos(self.stand.joints, np.zeros(2), 0.0, ground=0.0)
         return stand_hold_targets(self.hm, qpos)
+
+    # -- the steps of a step ----------------------------------------------------------------
+
+    def _advance_clocks(self) -> None:
+        """Count the step (episode steps, curriculum frames) and advance the phase clock."""
+        ep = self.episode
+        ep.step_count = ep.step_count + 1
+        if self.frame_scale:
+            self.curriculum_frames += self.frame_scale * self.cfg.num_envs
+        ep.phase = self.clock.advance(ep.phase)
+
+    def _track_ground(self) -> None:
+        """The ground height under each walker: its lowest foot-ground contact, the last one
+        while no foot touches."""
+        xp, ground_z = self._xp, self.physics.contacts.ground_z
+        ep = self.episode
+        ep.ground_z = xp.where(xp.isfinite(ground_z), ground_z, ep.ground_z)
+
+    def _advance_targets(self, feet):
+        """Advance the plans whose target T1 a sole has stood on for the dwell time; move their
+        markers. Returns the current targets (T1, T2) after the step."""
+        ep, xp = self.episode, self._xp
+        t1, _ = current_targets(ep.footsteps, ep.index)
+        new_index, ep.dwell, reached = advance_targets(
+            feet,
+            t1[:, :3],
+            ep.index,
+            ep.dwell,
+            ep.footsteps.shape[1],
+            self.task_cfg.targets.radius,
+            self.dwell_steps,
+        )
+        # Reaching footstep k makes k + 1 reached; the last one keeps "reaching" while stood on.
+        ep.reached = xp.maximum(ep.reached, xp.where(reached, ep.index + 1, 0))
+        moved = new_index != ep.index
+        ep.index = new_index
+        targets = current_targets(ep.footsteps, ep.index)
+        self._move_markers(moved, targets)
+        return targets
+
+    def _keep_for_next_step(self, action, mean) -> None:
+        """The action, its mean and the joint torques, which the next step's reward compares with."""
+        ep = self.episode
+        ep.prev_action = action
+        ep.prev_action_mean = mean
+        ep.prev_torque = self.physics.sim.sensordata[:, self._index.torque_adr]
+
+    def _check_termination(self):
+        """(causes, terminated, truncated) of the state the step ended in; counts diverged simulations."""
+        ep, sim, contacts = self.episode, self.physics.sim, self.physics.contacts
+        diverged = copy(self.physics.diverged)  # MuJoCo's is rewritten in place
+        state = {
+            "root_height": sim.xpos[:, self.hm.root_body, 2] - ep.ground_z,
+            "root_quat": self._heading_quat(),
+            "self_collision": contacts.self_collision & self.self_collision_terminates,
+            "diverged": diverged,
+            "step_count": ep.step_count,
+        }
+        causes, terminated, truncated = self.termination(state, self._xp.zeros_like(diverged))
+        self._count_diverged(diverged)
+        return causes, terminated, truncated
 
     # -- helpers ----------------------------------------------------------------------------
 
@@ -320,7 +362,7 @@ class FootstepEnv(EnvBase):
         self.physics.set_root_force(force)
 
     def _balance_assist_force(self):
-        assist, scale = self.task.balance_assist, self.balance_assist_scale
+        assist, scale = self.task_cfg.balance_assist, self.balance_assist_scale
         if scale == 0.0:
             return None
         sim, root = self.physics.sim, self.hm.root_body

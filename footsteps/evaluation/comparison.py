@@ -17,6 +17,7 @@ import json
 import logging
 import os
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +29,7 @@ from footsteps.evaluation.joints import LEGS, QUANTITIES, TABLE_JOINTS, table_ro
 from footsteps.evaluation.learning_curves import read_curves
 from footsteps.evaluation.report import ARCH_LABELS
 from footsteps.evaluation.runs import RunError, find_sweep_runs, locate_run
-from footsteps.evaluation.schema import EVAL_MODES
+from footsteps.rollouts.modes import EVAL_MODES
 from footsteps.run_folder import EVAL_METRICS_FILE
 
 log = logging.getLogger("footsteps.compare")
@@ -146,15 +147,66 @@ def _warn_on_mixed_settings(entries: list[dict]) -> None:
 
 def compare_runs(cfg) -> dict:
     """Compare the runs of a CompareConfig; returns the summary written to compare.json."""
+    paths = _requested_paths(cfg)
+    _check_curve_options(cfg)
+    paths = _complete_runs(paths, cfg)
+    out = _compare_dir(cfg)
+    out.mkdir(parents=True, exist_ok=True)
+
+    entries = _evaluated_entries(paths, cfg)
+    _warn_on_mixed_settings(entries)
+    archs = _arch_order(entries)
+    modes = [m for m in EVAL_MODES if any(m in e["metrics"]["modes"] for e in entries)]
+    t81 = _table_8_1(entries, archs)
+    success_rows = _success_rows(entries, modes)
+    arch_rows = _success_by_arch(success_rows, archs, modes)
+    paths_png = {
+        "learning_curves": _plot_curves(cfg, entries, archs, out / "learning_curves.png"),
+        "success": _plot_success(arch_rows, archs, modes, out / "success.png"),
+    }
+
+    write_csv(out / "table8_1.csv", t81.rows)
+    write_csv(out / "table8_1_spread.csv", t81.spread_rows)
+    write_csv(out / "table8_1_runs.csv", t81.run_rows)
+    write_csv(out / "success.csv", success_rows)
+    write_csv(out / "success_by_arch.csv", arch_rows)
+    sections = _compare_sections(cfg, entries, archs, t81, success_rows, arch_rows, paths_png, out)
+    report.write(out / "compare.html", report.page("footsteps: comparison of runs", sections))
+    summary = {
+        "runs": [{k: e[k] for k in ("label", "run", "arch", "seed", "frames")} for e in entries],
+        "archs": archs,
+        "modes": modes,
+        "table_8_1": {a: t81.blocks[a] for a in archs},
+        "table_8_1_std": {a: t81.spreads[a] for a in archs},
+        "success_by_arch": arch_rows,
+        "plots": {k: p.name for k, p in paths_png.items()},
+        "report": "compare.html",
+    }
+    write_json(out / "compare.json", summary)
+    log.info("wrote %s", out / "compare.html")
+    summary["out_dir"] = str(out)
+    return summary
+
+
+def _requested_paths(cfg) -> list[str]:
+    """The runs named in cfg.runs, then those found in cfg.sweep."""
     paths = [str(p) for p in cfg.runs]
     if cfg.sweep:
         paths += [str(p) for p in find_sweep_runs(cfg.sweep)]
     if not paths:
         raise RunError("nothing to compare: pass runs=[RUN_A,RUN_B,...] or sweep=MULTIRUN_DIR")
+    return paths
+
+
+def _check_curve_options(cfg) -> None:
     if cfg.curves not in CURVE_MODES:
         raise ValueError(f"curves must be one of {CURVE_MODES} (got {cfg.curves!r})")
     if cfg.smoothing_window < 1:
         raise ValueError(f"smoothing_window must be >= 1 update (got {cfg.smoothing_window}); 1: no smoothing")
+
+
+def _complete_runs(paths: list[str], cfg) -> list[str]:
+    """The paths that are complete runs; an incomplete one raises, or with skip_incomplete is left out."""
     checked = []
     for p in paths:  # every path checked before any (slow) evaluation
         try:
@@ -164,62 +216,95 @@ def compare_runs(cfg) -> dict:
             if not cfg.skip_incomplete:
                 raise RunError(f"{err}\n(skip_incomplete=true leaves such runs out)") from err
             log.warning("left out: %s", err)
-    paths = checked
-    if not paths:
+    if not checked:
         raise RunError("no complete runs to compare")
-    out = (
-        Path(cfg.out_dir).expanduser()
-        if cfg.out_dir
-        else (Path(cfg.sweep).expanduser() / "compare" if cfg.sweep else Path("compare"))
-    )
-    out.mkdir(parents=True, exist_ok=True)
+    return checked
 
+
+def _compare_dir(cfg) -> Path:
+    """out_dir, else <sweep>/compare, else ./compare."""
+    if cfg.out_dir:
+        return Path(cfg.out_dir).expanduser()
+    return Path(cfg.sweep).expanduser() / "compare" if cfg.sweep else Path("compare")
+
+
+def _int_or(value, default):
+    """value where it is an int (a bool is not one), else default."""
+    return value if isinstance(value, int) and not isinstance(value, bool) else default
+
+
+def _evaluated_entries(paths: list[str], cfg) -> list[dict]:
+    """One labelled entry (run, arch, seed, frames, metrics) per run, evaluating those not yet evaluated."""
     entries = []
     for p in paths:
         run_dir, m = _metrics_for(p, cfg)
-        seed, frames = m.get("train_seed", 0), m.get("frames")
         entries.append(
             {
                 "run": str(run_dir),
                 "arch": m["arch"],
-                "seed": seed if isinstance(seed, int) and not isinstance(seed, bool) else 0,
-                "frames": frames if isinstance(frames, int) and not isinstance(frames, bool) else None,
+                "seed": _int_or(m.get("train_seed", 0), 0),
+                "frames": _int_or(m.get("frames"), None),
                 "metrics": m,
             }
         )
     _labels(entries)
-    _warn_on_mixed_settings(entries)
-    archs = sorted(
+    return entries
+
+
+def _arch_order(entries: list[dict]) -> list[str]:
+    """The runs' architectures in the thesis's order, any others after them by name."""
+    return sorted(
         {e["arch"] for e in entries}, key=lambda a: (ARCH_ORDER.index(a) if a in ARCH_ORDER else len(ARCH_ORDER), a)
     )
-    modes = [m for m in EVAL_MODES if any(m in e["metrics"]["modes"] for e in entries)]
 
-    # Table 8.1: one block per architecture (mean over its runs), and per run.
+
+@dataclass
+class _Table81:
+    """Table 8.1 per architecture (mean and std over its runs) and per run, with its CSV rows."""
+
+    blocks: dict[str, dict]
+    spreads: dict[str, dict]
+    runs: dict[str, int]
+    rows: list[dict]
+    spread_rows: list[dict]
+    run_rows: list[dict]
+
+
+def _table_8_1(entries: list[dict], archs: list[str]) -> _Table81:
+    """Table 8.1: one block per architecture (mean over its runs), and per run."""
     arch_tables = {a: [e["metrics"]["table_8_1"] for e in entries if e["arch"] == a] for a in archs}
     blocks = {a: _mean_block(arch_tables[a]) for a in archs}
     spreads = {a: _std_block(arch_tables[a]) for a in archs}
     by_quantity = lambda r: [q for q, _ in QUANTITIES].index(r["quantity"])  # noqa: E731 (a stable sort)
-    t81_rows = sorted((row for a in archs for row in table_rows(blocks[a], ARCH_LABELS.get(a, a))), key=by_quantity)
-    t81_spread_rows = sorted(
+    rows = sorted((row for a in archs for row in table_rows(blocks[a], ARCH_LABELS.get(a, a))), key=by_quantity)
+    spread_rows = sorted(
         ({**row, "runs": len(arch_tables[a])} for a in archs for row in table_rows(spreads[a], ARCH_LABELS.get(a, a))),
         key=by_quantity,
     )
-    t81_run_rows = [
+    run_rows = [
         {"run": e["label"], **row}
         for e in entries
         for row in table_rows(e["metrics"]["table_8_1"], ARCH_LABELS.get(e["arch"], e["arch"]))
     ]
+    runs = {a: len(arch_tables[a]) for a in archs}
+    return _Table81(blocks, spreads, runs, rows, spread_rows, run_rows)
 
-    # Success per mode.
-    success_rows = []
+
+def _success_rows(entries: list[dict], modes: list[str]) -> list[dict]:
+    """Success per run and mode (the modes a run was evaluated in)."""
+    rows = []
     for e in entries:
         for mode in modes:
             values = e["metrics"]["modes"].get(mode)
             if values is None:
                 continue
-            success_rows.append(
-                {"run": e["label"], "arch": e["arch"], "mode": mode, **{k: values.get(k) for k in SUCCESS_METRICS}}
-            )
+            metrics = {k: values.get(k) for k in SUCCESS_METRICS}
+            rows.append({"run": e["label"], "arch": e["arch"], "mode": mode, **metrics})
+    return rows
+
+
+def _success_by_arch(success_rows: list[dict], archs: list[str], modes: list[str]) -> list[dict]:
+    """Success per architecture and mode: the mean over its runs."""
     arch_rows = []
     for a in archs:
         for mode in modes:
@@ -233,8 +318,11 @@ def compare_runs(cfg) -> dict:
                         **{k: _mean_or_none([r[k] for r in rows]) for k in SUCCESS_METRICS},
                     }
                 )
+    return arch_rows
 
-    # Figures.
+
+def _plot_curves(cfg, entries: list[dict], archs: list[str], path: Path) -> Path:
+    """Fig 8.2: per architecture a band over its runs (curves=band), or one line per run (curves=seeds)."""
     curves = {e["label"]: read_curves(run_folder.metrics_file(e["run"])) for e in entries}
     if cfg.curves == "band":
         curve_args = dict(
@@ -249,19 +337,32 @@ def compare_runs(cfg) -> dict:
             styles={e["label"]: plots.SEED_STYLES[seeds.index(e["seed"]) % len(plots.SEED_STYLES)] for e in entries},
         )
         curve_title = "Fig 8.2: mean episode length and reward vs env steps, every run"
-    paths_png = {
-        "learning_curves": plots.plot_learning_curves(
-            curves, out / "learning_curves.png", window=cfg.smoothing_window, title=curve_title, **curve_args
-        ),
-        "success": _plot_success(arch_rows, archs, modes, out / "success.png"),
-    }
+    return plots.plot_learning_curves(curves, path, window=cfg.smoothing_window, title=curve_title, **curve_args)
 
-    write_csv(out / "table8_1.csv", t81_rows)
-    write_csv(out / "table8_1_spread.csv", t81_spread_rows)
-    write_csv(out / "table8_1_runs.csv", t81_run_rows)
-    write_csv(out / "success.csv", success_rows)
-    write_csv(out / "success_by_arch.csv", arch_rows)
-    run_rows = [
+
+def _compare_sections(
+    cfg, entries: list[dict], archs: list[str], t81: _Table81, success_rows, arch_rows, paths_png: dict, out: Path
+) -> list[tuple[str, str]]:
+    """The sections of compare.html: runs, Table 8.1, Fig 8.2, success, and each run's own figures."""
+    return [
+        ("Runs", report.table(_run_rows(entries), left=("run", "arch", "folder"))),
+        ("Table 8.1: leg joint torques and speeds during forward walking", _table81_html(t81, archs)),
+        ("Fig 8.2: learning curves", report.figure(paths_png["learning_curves"], out, _curves_caption(cfg))),
+        (
+            "Success per walking mode",
+            report.figure(paths_png["success"], out, "Mean over runs of each architecture.")
+            + "<h3>Per architecture</h3>"
+            + report.table(arch_rows, left=("arch", "mode"))
+            + "<h3>Per run</h3>"
+            + report.table(success_rows, left=("run", "arch", "mode")),
+        ),
+        ("Figs 8.3 and 8.4 per run", _per_run_figures(entries, out)),
+    ]
+
+
+def _run_rows(entries: list[dict]) -> list[dict]:
+    """The report's table of runs and the settings they were evaluated with."""
+    return [
         {
             "run": e["label"],
             "arch": e["arch"],
@@ -274,57 +375,28 @@ def compare_runs(cfg) -> dict:
         }
         for e in entries
     ]
-    sections = [
-        ("Runs", report.table(run_rows, left=("run", "arch", "folder"))),
-        (
-            "Table 8.1: leg joint torques and speeds during forward walking",
-            '<p class="note">Per architecture: the mean ± std over its runs of each run\'s maximum '
-            "(table8_1.csv, table8_1_spread.csv; per run: table8_1_runs.csv), and in grey the "
-            "thesis's own values.</p>"
-            + report.table81(
-                {ARCH_LABELS.get(a, a): blocks[a] for a in archs},
-                spreads={ARCH_LABELS.get(a, a): spreads[a] for a in archs},
-                runs={ARCH_LABELS.get(a, a): len(arch_tables[a]) for a in archs},
-            ),
-        ),
-        (
-            "Fig 8.2: learning curves",
-            report.figure(
-                paths_png["learning_curves"],
-                out,
-                (
-                    "Per architecture: the mean over its runs, with a band of ± one std; colour by architecture."
-                    if cfg.curves == "band"
-                    else "Every run: colour by architecture, line style by seed."
-                )
-                + (f" Moving average over {cfg.smoothing_window} updates." if cfg.smoothing_window > 1 else ""),
-            ),
-        ),
-        (
-            "Success per walking mode",
-            report.figure(paths_png["success"], out, "Mean over runs of each architecture.")
-            + "<h3>Per architecture</h3>"
-            + report.table(arch_rows, left=("arch", "mode"))
-            + "<h3>Per run</h3>"
-            + report.table(success_rows, left=("run", "arch", "mode")),
-        ),
-    ]
-    sections.append(("Figs 8.3 and 8.4 per run", _per_run_figures(entries, out)))
-    report.write(out / "compare.html", report.page("footsteps: comparison of runs", sections))
-    summary = {
-        "runs": [{k: e[k] for k in ("label", "run", "arch", "seed", "frames")} for e in entries],
-        "archs": archs,
-        "modes": modes,
-        "table_8_1": {a: blocks[a] for a in archs},
-        "table_8_1_std": {a: spreads[a] for a in archs},
-        "success_by_arch": arch_rows,
-        "plots": {k: p.name for k, p in paths_png.items()},
-        "report": "compare.html",
-    }
-    write_json(out / "compare.json", summary)
-    log.info("wrote %s", out / "compare.html")
-    summary["out_dir"] = str(out)
-    return summary
+
+
+def _table81_html(t81: _Table81, archs: list[str]) -> str:
+    """Table 8.1 per architecture, mean ± std, beside the thesis's values."""
+    return (
+        '<p class="note">Per architecture: the mean ± std over its runs of each run\'s maximum '
+        "(table8_1.csv, table8_1_spread.csv; per run: table8_1_runs.csv), and in grey the "
+        "thesis's own values.</p>"
+        + report.table81(
+            {ARCH_LABELS.get(a, a): t81.blocks[a] for a in archs},
+            spreads={ARCH_LABELS.get(a, a): t81.spreads[a] for a in archs},
+            runs={ARCH_LABELS.get(a, a): t81.runs[a] for a in archs},
+        )
+    )
+
+
+def _curves_caption(cfg) -> str:
+    return (
+        "Per architecture: the mean over its runs, with a band of ± one std; colour by architecture."
+        if cfg.curves == "band"
+        else "Every run: colour by architecture, line style by seed."
+    ) + (f" Moving average over {cfg.smoothing_window} updates." if cfg.smoothing_window > 1 else "")
 
 
 def _per_run_figures(entries: list[dict], out: Path) -> str:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from footsteps.evaluation.rollout import EpisodeTrace
+from footsteps.rollouts.rollout import EpisodeTrace
 
 # (column label, joint name without the side letter), in the thesis's column order.
 TABLE_JOINTS = (

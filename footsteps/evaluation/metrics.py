@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from footsteps.evaluation.gait import gait_symmetry, touchdowns
-from footsteps.evaluation.rollout import EpisodeTrace
+from footsteps.rollouts.rollout import EpisodeTrace
 
 # name -> (unit, description); reward_terms/<name> are added per run.
 METRICS = {

@@ -100,7 +100,7 @@ class LoadedRun:
     files: RunFiles
     config: Any  # footsteps.config.Config
     config_dict: dict
-    state: dict  # the checkpoint (footsteps.training.checkpoint.load_checkpoint)
+    state: dict  # the checkpoint (footsteps.checkpoint.load_checkpoint)
 
     @property
     def arch(self) -> str:
@@ -135,7 +135,7 @@ class LoadedRun:
 def load_run(path: str | Path, decoder_checkpoint: str | None = None) -> LoadedRun:
     """Locate, read and cross-check a run: config and checkpoint must be of one architecture."""
     files = locate_run(path)  # before the heavy imports: bad paths fail fast
-    from footsteps.training.checkpoint import load_checkpoint
+    from footsteps.checkpoint import load_checkpoint
 
     try:
         state = load_checkpoint(files.checkpoint)

@@ -12,33 +12,8 @@ from typing import Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
-from footsteps.envs.render import RenderOptions
-
-# The walking modes of thesis Fig 8.1, plus stairs (forward plans at full curriculum height).
-EVAL_MODES = ("standing", "forward", "backward", "lateral", "curved", "stairs")
-
-
-@dataclass
-class CameraConfig:
-    """A free camera that follows the root: lookat = root position, fixed angles. The defaults
-    are FootstepEnv.render()'s (footsteps.envs.render.RenderOptions)."""
-
-    distance: float = RenderOptions.distance  # m
-    azimuth: float = RenderOptions.azimuth  # degrees, relative to the heading at spawn (90: side)
-    elevation: float = RenderOptions.elevation  # degrees
-    relative_azimuth: bool = RenderOptions.relative_azimuth  # False: azimuth in the world frame
-
-
-@dataclass
-class VideoConfig:
-    width: int = RenderOptions.width
-    height: int = RenderOptions.height  # at most the model's offscreen buffer (640 x 480)
-    frame_skip: int = 1  # render every k-th env step (fps = 1 / (k * control_timestep))
-    max_frames: Optional[int] = None  # None: the whole first episode of each mode
-    shadows: bool = RenderOptions.shadows  # off: about 5x faster with software (llvmpipe) EGL
-    reflections: bool = RenderOptions.reflections
-    overlay: bool = True  # mode, step and footsteps reached written on every frame
-    camera: CameraConfig = field(default_factory=CameraConfig)
+from footsteps.rollouts.modes import EVAL_MODES
+from footsteps.rollouts.video import VideoConfig
 
 
 @dataclass

@@ -2,7 +2,7 @@
 as wandb.Video, metrics as eval/<mode>/<name> (history and summary).
 
 Each evaluation is a wandb run of its own (job_type=eval, in the output folder), in the training
-run's group (footsteps.training.metrics_logger.wandb_group), so the UI shows a run's training and
+run's group (footsteps.config.LoggerConfig.wandb_group), so the UI shows a run's training and
 its evaluations together; its config names the training run and its wandb id. Offline unless
 wandb_mode or $WANDB_MODE says otherwise (`wandb sync` uploads offline runs later).
 """
@@ -29,8 +29,6 @@ def open_run(run, out_dir: Path, mode: str | None = None):
     """A new wandb run (job_type=eval) for this evaluation of `run` (LoadedRun)."""
     import wandb
 
-    from footsteps.training.metrics_logger import wandb_group
-
     mode = mode or os.environ.get("WANDB_MODE") or "offline"
     logger = run.config.logger
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -38,7 +36,7 @@ def open_run(run, out_dir: Path, mode: str | None = None):
     return wandb.init(
         project=logger.project,
         entity=logger.entity,
-        group=wandb_group(logger, run.name),
+        group=logger.wandb_group(run.name),
         job_type="eval",
         name=f"eval-{run.name}",
         dir=str(out_dir),

@@ -20,10 +20,40 @@ def learner_module(name: str):
 
 
 def make_learner(cfg, env):
-    """The learner of cfg.algo.name, built over the trainer's env."""
+    """The learner of cfg.algo.name, built over the trainer's env.
+
+    Args:
+        cfg: the run's Config; cfg.algo.name (ppo | sac) picks footsteps.learners.<name>, whose
+            make_learner reads the rest (algo, arch, env, device).
+        env: the trainer's TransformedEnv (footsteps.rollouts.env.make_env): its "observation"
+            and action specs size the networks.
+
+    Returns:
+        A footsteps.learners.base.Learner (PPOLearner or SACLearner) whose `policy` reads
+        "observation" and writes "action".
+
+    Raises:
+        ValueError: cfg.algo.name is not one of LEARNERS, or a setting the learner refuses
+            (e.g. arch.action_bound that is not the env's action box).
+    """
     return learner_module(cfg.algo.name).make_learner(cfg, env)
 
 
 def make_policy(cfg, env):
-    """The policy module of cfg.algo.name (its state_dict is a checkpoint's "policy")."""
+    """The policy module of cfg.algo.name (its state_dict is a checkpoint's "policy").
+
+    Args:
+        cfg: the run's Config; cfg.algo.name (ppo | sac) picks footsteps.learners.<name>.
+        env: an env of the run's config (footsteps.rollouts.env.make_env): its "observation"
+            and action specs size the network.
+
+    Returns:
+        The policy alone, freshly initialized (load a checkpoint's "policy" into it): a TorchRL
+        ProbabilisticActor reading "observation" and writing "loc", "scale" and "action"
+        (sampled under ExplorationType.RANDOM; under DETERMINISTIC the mean, for SAC the tanh of
+        the mean scaled to the action box), for PPO also "action_log_prob".
+
+    Raises:
+        ValueError: cfg.algo.name is not one of LEARNERS, or a setting the learner refuses.
+    """
     return learner_module(cfg.algo.name).make_policy(cfg, env)

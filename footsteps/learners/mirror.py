@@ -23,6 +23,7 @@ A map is a `SignedPermutation`: mirror(x)[..., k] = sign[k] * x[..., index[k]].
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -184,61 +185,58 @@ class MirrorMaps:
     # -- observations -----------------------------------------------------------------------
 
     def observable(self, key: str) -> SignedPermutation:
-        hm, model = self.hm, self.hm.model
-        root = hm.root_body
-        sensor_site = lambda adr: int(model.sensor_objid[np.searchsorted(model.sensor_adr, adr, side="right") - 1])  # noqa: E731
-        site_partner = lr_partner([_short(model.site(s).name) for s in range(model.nsite)])
-        if key in ("joints_pos", "joints_vel"):
-            return self.joints
-        if key == "actuator_activation":
-            return self.action
-        if key == "body_height":
-            return SignedPermutation.identity(1)
-        if key in ("end_effectors_pos", "appendages_pos"):
-            bodies = list(hm.end_effector_bodies) + ([hm.head_body] if key == "appendages_pos" else [])
-            # Vectors expressed in the root frame, so every slot uses the root's reflection.
-            root_ip, root_sg = _as_signed_permutation(
-                self._frame("body", root).T @ self.reflection @ self._frame("body", root), key
-            )
-            index, sign = [], []
-            where = {b: s for s, b in enumerate(bodies)}
-            for b in bodies:
-                src = where[self.body_partner[b]]
-                index += list(3 * src + root_ip)
-                sign += list(root_sg)
-            return SignedPermutation(np.array(index), np.array(sign))
-        if key == "world_zaxis":
-            return self._vector_map([("body", root, root)], False, key)
-        if key == "orientation":
-            # R' = M_w R M_root: entry (i, j) -> M_w[i] * M_root[j] with axes permuted.
-            r_index, r_sign = _as_signed_permutation(
-                self._frame("body", root).T @ self.reflection @ self._frame("body", root), key
-            )
-            w_index, w_sign = _as_signed_permutation(WORLD_MIRROR, key)
-            index = np.array([3 * w_index[i] + r_index[j] for i in range(3) for j in range(3)])
-            sign = np.array([w_sign[i] * r_sign[j] for i in range(3) for j in range(3)])
-            return SignedPermutation(index, sign)
-        if key in ("sensors_gyro", "sensors_velocimeter", "sensors_accelerometer"):
-            adr = {
-                "sensors_gyro": hm.gyro_adr,
-                "sensors_velocimeter": hm.velocimeter_adr,
-                "sensors_accelerometer": hm.accelerometer_adr,
-            }[key]
-            site = sensor_site(adr[0])
-            return self._vector_map([("site", site, site_partner[site])], key == "sensors_gyro", key)
-        if key == "sensors_torque":
-            sites = [sensor_site(a) for a in hm.torque_adr[::3]]
-            return self._vector_map([("site", s, site_partner[s]) for s in sites], True, key)
-        if key == "sensors_touch":
-            sites = [sensor_site(a) for a in hm.touch_adr]
-            where = {s: k for k, s in enumerate(sites)}
-            index = np.array([where[site_partner[s]] for s in sites])
-            return SignedPermutation(index, np.ones(len(sites)))
-        if key == "clock":
-            return SignedPermutation(np.arange(2), -np.ones(2))
-        if key == "footsteps":
-            return SignedPermutation(np.arange(8), np.array([1.0, -1, 1, -1] * 2))
-        raise KeyError(f"no mirror map for observation entry {key!r}")
+        """The map of one observation entry (its handler in OBSERVABLE_MAPS)."""
+        if key not in OBSERVABLE_MAPS:
+            raise KeyError(f"no mirror map for observation entry {key!r}")
+        return OBSERVABLE_MAPS[key](self, key)
+
+    def _root_axes(self, what: str) -> tuple[np.ndarray, np.ndarray]:
+        """The reflection in the root frame, as (index, sign)."""
+        return _as_signed_permutation(self.reflection_in("body", self.hm.root_body), what)
+
+    def _bodies_in_root_frame(self, bodies: list[int], what: str) -> SignedPermutation:
+        """Body positions [3 per body] in the root frame: partners swap, axes as the root's reflection says."""
+        # Vectors expressed in the root frame, so every slot uses the root's reflection.
+        root_ip, root_sg = self._root_axes(what)
+        index, sign = [], []
+        where = {b: s for s, b in enumerate(bodies)}
+        for b in bodies:
+            src = where[self.body_partner[b]]
+            index += list(3 * src + root_ip)
+            sign += list(root_sg)
+        return SignedPermutation(np.array(index), np.array(sign))
+
+    def _orientation(self, what: str) -> SignedPermutation:
+        """The root's world rotation matrix R (row-major) -> M_w R M_root."""
+        # Entry (i, j) -> M_w[i] * M_root[j] with axes permuted.
+        r_index, r_sign = self._root_axes(what)
+        w_index, w_sign = _as_signed_permutation(WORLD_MIRROR, what)
+        index = np.array([3 * w_index[i] + r_index[j] for i in range(3) for j in range(3)])
+        sign = np.array([w_sign[i] * r_sign[j] for i in range(3) for j in range(3)])
+        return SignedPermutation(index, sign)
+
+    def _sensor_site(self, adr: int) -> int:
+        """The site of the sensor whose data holds address `adr`."""
+        model = self.hm.model
+        return int(model.sensor_objid[np.searchsorted(model.sensor_adr, adr, side="right") - 1])
+
+    def _site_partners(self) -> list[int]:
+        model = self.hm.model
+        return lr_partner([_short(model.site(s).name) for s in range(model.nsite)])
+
+    def _site_vectors(self, first_adrs, pseudo: bool, what: str) -> SignedPermutation:
+        """3-vector sensors (the first data address of each), mirrored into their partner sites."""
+        partner = self._site_partners()
+        sites = [self._sensor_site(a) for a in first_adrs]
+        return self._vector_map([("site", s, partner[s]) for s in sites], pseudo, what)
+
+    def _touch_sensors(self) -> SignedPermutation:
+        """Scalar touch sensors: each swaps with its partner site's."""
+        partner = self._site_partners()
+        sites = [self._sensor_site(a) for a in self.hm.touch_adr]
+        where = {s: k for k, s in enumerate(sites)}
+        index = np.array([where[partner[s]] for s in sites])
+        return SignedPermutation(index, np.ones(len(sites)))
 
     def observation(self, keys: list[str]) -> SignedPermutation:
         """The map of the policy's concatenated observation (env.observation_keys order)."""
@@ -248,6 +246,33 @@ class MirrorMaps:
     def action(self) -> SignedPermutation:
         """The 56 normalized joint targets."""
         return self._target_map()
+
+
+# The map of each observation entry, as handler(maps, key) (key: the name errors report).
+# Adding an observable is one entry here.
+OBSERVABLE_MAPS: dict[str, Callable[[MirrorMaps, str], SignedPermutation]] = {
+    "joints_pos": lambda maps, key: maps.joints,
+    "joints_vel": lambda maps, key: maps.joints,
+    "actuator_activation": lambda maps, key: maps.action,
+    "body_height": lambda maps, key: SignedPermutation.identity(1),
+    "end_effectors_pos": lambda maps, key: maps._bodies_in_root_frame(list(maps.hm.end_effector_bodies), key),
+    "appendages_pos": lambda maps, key: maps._bodies_in_root_frame(
+        [*maps.hm.end_effector_bodies, maps.hm.head_body], key
+    ),
+    "world_zaxis": lambda maps, key: maps._vector_map([("body", maps.hm.root_body, maps.hm.root_body)], False, key),
+    "orientation": lambda maps, key: maps._orientation(key),
+    # One 3-vector sensor each; angular velocity is a pseudo-vector.
+    "sensors_gyro": lambda maps, key: maps._site_vectors(maps.hm.gyro_adr[:1], True, key),
+    "sensors_velocimeter": lambda maps, key: maps._site_vectors(maps.hm.velocimeter_adr[:1], False, key),
+    "sensors_accelerometer": lambda maps, key: maps._site_vectors(maps.hm.accelerometer_adr[:1], False, key),
+    # The upper-arm torque sensors: 3 addresses each, pseudo-vectors.
+    "sensors_torque": lambda maps, key: maps._site_vectors(maps.hm.torque_adr[::3], True, key),
+    "sensors_touch": lambda maps, key: maps._touch_sensors(),
+    # Half a gait cycle: [sin, cos] -> -[sin, cos].
+    "clock": lambda maps, key: SignedPermutation(np.arange(2), -np.ones(2)),
+    # Two footsteps in the heading frame: [x, y, z, yaw] -> [x, -y, z, -yaw].
+    "footsteps": lambda maps, key: SignedPermutation(np.arange(8), np.array([1.0, -1, 1, -1] * 2)),
+}
 
 
 class MirrorLoss:

@@ -11,6 +11,26 @@ def make_physics_batch(hm: HumanoidModel, cfg, device: str | torch.device):
     """PhysicsBatch (env.backend=mujoco) or WarpPhysicsBatch (env.backend=warp) for EnvConfig `cfg`.
 
     The warp batch runs on the env's device; warp is imported only when it is chosen.
+
+    Args:
+        hm: the compiled model (footsteps.sim.model.build_humanoid_model).
+        cfg: the EnvConfig: backend (mujoco | warp; any value but warp is mujoco), num_envs,
+            num_threads (mujoco: 0 is os.cpu_count(), capped at num_envs), foot_force and
+            termination.self_collision_min_tree_distance are read.
+        device: the env's torch device; the warp batch's arrays live there, the mujoco batch
+            always steps on the CPU.
+
+    Returns:
+        An object with the batch interface the env steps (`sim` arrays, `torch_device`, ...):
+        WarpPhysicsBatch(hm, num_envs, device) for backend=warp, else PhysicsBatch(hm, num_envs,
+        num_threads or None, self_collision_min_tree_distance, foot_forces=foot_force ==
+        "contact") with one MjData per simulation.
+
+    Raises:
+        RuntimeError: a cuda `device` without a CUDA GPU (whatever the backend), or
+            backend=warp without warp / mujoco_warp installed, or a cuda device warp cannot use.
+        ValueError: backend=warp with foot_force=contact or with
+            self_collision_min_tree_distance != 1.
     """
     if str(device).startswith("cuda") and not torch.cuda.is_available():
         from footsteps.sim.warp_batch import WARP_INSTALL

@@ -113,8 +113,29 @@ def build_humanoid_model(
     descending plans (box 0). A box is placed with its top at the footstep height and the rest
     sunk below the floor (static bodies do not collide with the floor), so one height serves
     every stair height up to it.
+
+    Args:
+        physics_timestep: MuJoCo's timestep (option.timestep), s.
+        control_timestep: one env step, s; a whole multiple of physics_timestep (control_substeps
+            = their ratio).
+        num_step_boxes: stair treads (mocap boxes) after the platform; 0: only the platform.
+        step_box_size: full (depth, width, height) of each tread, m.
+        platform_size: full (depth, width, height) of the start platform (box 0), m.
+        floor_size: dm_control Floor's size argument (its half-extents in x, y), m.
+        marker_radius: radius of the two target-marker cylinders (T1, T2; visual, no contacts), m.
+
+    Returns:
+        A frozen HumanoidModel: the compiled MjModel and dm_control's Physics of it, the
+        CMUHumanoidPositionControlledV2020 walker, control_substeps, and the index arrays the
+        batched env reads (joint / actuator / sensor addresses, bodies, geom masks, mocap ids of
+        the 1 + num_step_boxes boxes and 2 markers, box half-sizes, body weight in N). The
+        mocap bodies start hidden at z = HIDDEN_Z.
+
+    Raises:
+        ValueError: physics_timestep <= 0, or control_timestep is not a positive whole multiple
+            of physics_timestep.
     """
-    substeps = control_timestep / physics_timestep
+    substeps = control_timestep / physics_timestep if physics_timestep > 0 else 0.0
     if physics_timestep <= 0 or abs(substeps - round(substeps)) > 1e-6 or round(substeps) < 1:
         raise ValueError(
             f"env.control_timestep ({control_timestep}) must be a positive whole multiple of "
@@ -154,6 +175,32 @@ def _sensor_adr(physics, sensors) -> np.ndarray:
     return np.concatenate([model.sensor_adr[i] + np.arange(model.sensor_dim[i]) for i in ids])
 
 
+def _walker_body(physics, walker, name: str) -> int:
+    return int(_ids(physics, walker.mjcf_model.find("body", name))[0])
+
+
+def _foot_touch_adr(physics, sensors) -> np.ndarray:
+    """[2, 2] sensordata addresses of the (left, right) x (foot, toes) touch sensors."""
+    touch_by_name = {s.name: s for s in sensors.touch}
+    foot_touch = [[touch_by_name[f"sensor_touch_{p}{part}"] for part in ("foot", "toes")] for p in "lr"]
+    return np.array([_sensor_adr(physics, pair) for pair in foot_touch])
+
+
+def _geom_masks(physics, walker, arena, box_bodies) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per geom: whether it is the walker's, which foot it belongs to (0 left, 1 right, -1 none),
+    and whether it is ground (the floor and the stair boxes)."""
+    model = physics.model.ptr
+    walker_bodies = _ids(physics, walker.mjcf_model.find_all("body"))
+    walker_geom = np.isin(model.geom_bodyid, walker_bodies)
+    foot_geom_side = np.full(model.ngeom, -1, dtype=np.int64)
+    for side, names in enumerate((("lfoot", "ltoes"), ("rfoot", "rtoes"))):
+        for name in names:
+            foot_geom_side[np.isin(model.geom_bodyid, [_walker_body(physics, walker, name)])] = side
+    ground_geom = np.isin(model.geom_bodyid, box_bodies)
+    ground_geom[_ids(physics, arena.ground_geoms)] = True
+    return walker_geom, foot_geom_side, ground_geom
+
+
 def _index(physics, walker, arena, substeps, box_half) -> HumanoidModel:
     model = physics.model.ptr
     joints = walker.observable_joints
@@ -162,19 +209,10 @@ def _index(physics, walker, arena, substeps, box_half) -> HumanoidModel:
     root_joint_id = int(_ids(physics, root_joint)[0])
     sensors = walker.mjcf_model.sensor
 
-    body = lambda name: int(_ids(physics, walker.mjcf_model.find("body", name))[0])  # noqa: E731
-    walker_bodies = _ids(physics, walker.mjcf_model.find_all("body"))
-    walker_geom = np.isin(model.geom_bodyid, walker_bodies)
-    foot_geom_side = np.full(model.ngeom, -1, dtype=np.int64)
-    for side, names in enumerate((("lfoot", "ltoes"), ("rfoot", "rtoes"))):
-        for name in names:
-            foot_geom_side[np.isin(model.geom_bodyid, [body(name)])] = side
-    touch_by_name = {s.name: s for s in sensors.touch}
-    foot_touch = [[touch_by_name[f"sensor_touch_{p}{part}"] for part in ("foot", "toes")] for p in "lr"]
+    body = lambda name: _walker_body(physics, walker, name)  # noqa: E731
     box_bodies = [model.body(f"stair_box_{i}").id for i in range(len(box_half))]
     marker_bodies = [model.body(f"target_marker_{i}").id for i in range(len(MARKER_RGBA))]
-    ground_geom = np.isin(model.geom_bodyid, box_bodies)
-    ground_geom[_ids(physics, arena.ground_geoms)] = True
+    walker_geom, foot_geom_side, ground_geom = _geom_masks(physics, walker, arena, box_bodies)
     mass = float(model.body_subtreemass[body("root")])
 
     return HumanoidModel(
@@ -198,7 +236,7 @@ def _index(physics, walker, arena, substeps, box_half) -> HumanoidModel:
         torque_adr=_sensor_adr(physics, sensors.torque),
         touch_adr=_sensor_adr(physics, sensors.touch),
         end_effector_adr=_sensor_adr(physics, walker.end_effectors_pos_sensors),
-        foot_touch_adr=np.array([_sensor_adr(physics, pair) for pair in foot_touch]),
+        foot_touch_adr=_foot_touch_adr(physics, sensors),
         walker_geom=walker_geom,
         foot_geom_side=foot_geom_side,
         ground_geom=ground_geom,

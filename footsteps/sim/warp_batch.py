@@ -89,39 +89,49 @@ class WarpPhysicsBatch:
         self.hm = hm
         self.device = warp_device(wp, device)
         self.torch_device = torch.device("cpu" if self.device.is_cpu else f"cuda:{self.device.ordinal}")
-        with wp.ScopedDevice(self.device):
-            try:
-                self.model = mjw.put_model(hm.model)
-            except NotImplementedError as err:
-                raise ValueError(
-                    f"MuJoCo Warp does not support this model: {err} Use env.backend=mujoco, "
-                    "or remove that feature from the model."
-                ) from err
-            self.model.opt.warn_overflow = 0  # overflows are checked and logged here instead
-            self.data = mjw.make_data(
-                hm.model, nworld=num_envs, nconmax=contacts_per_world, njmax=constraints_per_world
-            )
+        self.model, self.data = self._put_on_device(num_envs, contacts_per_world, constraints_per_world)
         self._num_envs = num_envs
         self._constraints_per_world = constraints_per_world
         self.tensors = self._views()
         self._root_force_set = False  # set_root_force wrote a force that is still applied
         self.sim = SimArrays(**{f.name: self.tensors[f.name] for f in fields(SimArrays)})
-        dev = self.torch_device
-        self.contacts = ContactSummary(num_envs)
-        self.contacts.ground_z = torch.full((num_envs,), torch.nan, device=dev)
-        self.contacts.self_collision = torch.zeros(num_envs, dtype=torch.bool, device=dev)
-        self.diverged = torch.zeros(num_envs, dtype=torch.bool, device=dev)
+        self._init_contact_state(num_envs)
         self._steps = 0
-        foot = torch.as_tensor(hm.foot_geom_side >= 0)
-        walker, ground = torch.as_tensor(hm.walker_geom), torch.as_tensor(hm.ground_geom)
-        self._self_pair = (walker[:, None] & walker[None, :]).to(dev)
-        foot_ground = (foot[:, None] & ground[None, :]) | (ground[:, None] & foot[None, :])
-        self._foot_ground_pair = foot_ground.to(dev)
         self._host = mujoco.MjData(hm.model)  # one world copied out (rendering, kinematics)
         self.datas = HostWorlds(self)
         self._graph = None
         self._overflow_logged = False
         self._mocap_cols: dict[tuple, torch.Tensor] = {}
+
+    def _put_on_device(self, num_envs: int, contacts_per_world: int, constraints_per_world: int):
+        """The mujoco_warp Model of `hm.model` and a Data of `num_envs` worlds, on this device."""
+        mjw, hm = self._mjw, self.hm
+        with self._wp.ScopedDevice(self.device):
+            try:
+                model = mjw.put_model(hm.model)
+            except NotImplementedError as err:
+                raise ValueError(
+                    f"MuJoCo Warp does not support this model: {err} Use env.backend=mujoco, "
+                    "or remove that feature from the model."
+                ) from err
+            model.opt.warn_overflow = 0  # overflows are checked and logged here instead
+            data = mjw.make_data(hm.model, nworld=num_envs, nconmax=contacts_per_world, njmax=constraints_per_world)
+        return model, data
+
+    def _init_contact_state(self, num_envs: int) -> None:
+        """The contact summary and divergence flags (tensors on this device), and the geom-pair
+        masks that classify contacts: walker-walker (self collision) and foot-ground."""
+        dev = self.torch_device
+        self.contacts = ContactSummary(num_envs)
+        self.contacts.ground_z = torch.full((num_envs,), torch.nan, device=dev)
+        self.contacts.self_collision = torch.zeros(num_envs, dtype=torch.bool, device=dev)
+        self.diverged = torch.zeros(num_envs, dtype=torch.bool, device=dev)
+        hm = self.hm
+        foot = torch.as_tensor(hm.foot_geom_side >= 0)
+        walker, ground = torch.as_tensor(hm.walker_geom), torch.as_tensor(hm.ground_geom)
+        self._self_pair = (walker[:, None] & walker[None, :]).to(dev)
+        foot_ground = (foot[:, None] & ground[None, :]) | (ground[:, None] & foot[None, :])
+        self._foot_ground_pair = foot_ground.to(dev)
 
     def _views(self) -> dict[str, torch.Tensor]:
         """Torch views of the warp arrays the env reads and writes (wp.to_torch: no copies)."""

@@ -39,7 +39,7 @@ import torch
 from torchrl.collectors import Collector
 
 from footsteps.config import Config
-from footsteps.training.builders import make_env
+from footsteps.rollouts.env import make_env
 
 log = logging.getLogger(__name__)
 
@@ -121,6 +121,31 @@ def make_collector(cfg: Config, env, actor, total_frames: int):
 
     The trainer sets `env.base_env.curriculum_frames` to its frame count before calling this,
     which is where worker envs start their own count.
+
+    Args:
+        cfg: the run's Config; collector.backend / num_workers / sync / ray_address,
+            algo.frames_per_batch, env.num_envs / num_threads, seed and device are read.
+        env: the trainer's TransformedEnv (footsteps.rollouts.env.make_env). backend=direct
+            collects from it; process / ray only read its base env's curriculum_frames and build
+            worker envs of their own (EnvFactory: seed worker_seed(cfg.seed, w, start_frames),
+            MuJoCo threads (env.num_threads or this process's cores) // num_workers).
+        actor: the policy module, reading "observation" and writing "action" (the learner's
+            policy); its parameters and buffers are what update_policy_weights_() sends.
+        total_frames: frames to collect before iteration ends (-1: without end, TorchRL's
+            convention); the trainer passes the frames its run has left.
+
+    Returns:
+        An iterable of batches of algo.frames_per_batch frames, each a TensorDict laid out
+        [envs, time] (all workers' envs side by side on the first dimension), with
+        update_policy_weights_() and shutdown(): a torchrl Collector for direct and process
+        (process: a MultiSyncCollector over shared-memory buffers, results concatenated on
+        dim 0), or make_ray_collector's WorkerStack for ray.
+
+    Raises:
+        ValueError: collector.backend is not direct / process / ray; backend=direct with
+            num_workers != 1; num_workers < 1; sync=false; algo.frames_per_batch not a multiple
+            of num_workers x env.num_envs (process / ray).
+        ImportError: backend=ray without Ray installed.
     """
     validate(cfg)
     backend = cfg.collector.backend
@@ -163,6 +188,29 @@ def make_collector(cfg: Config, env, actor, total_frames: int):
 
 
 def make_ray_collector(cfg: Config, factories, actor, common: dict):
+    """A synchronous TorchRL RayCollector with one Ray actor per worker env, its batches flattened.
+
+    Ray is started locally (collector.ray_address None) or joins a running cluster ("auto" or
+    an address); each actor asks for num_cpus = its env's MuJoCo threads (num_gpus and memory
+    left to Ray's defaults). The policy's weights are sent once here, so the weight sync is set
+    up before the first batch.
+
+    Args:
+        cfg: the run's Config; only collector.ray_address is read.
+        factories: one EnvFactory per worker (worker_env_factories), all with the same
+            num_threads; len(factories) is the number of Ray actors.
+        actor: the policy module ("observation" -> "action") the workers run.
+        common: the keyword arguments every backend shares: frames_per_batch, total_frames,
+            device.
+
+    Returns:
+        A WorkerStack over the RayCollector: iterating yields each [workers, num_envs, time]
+        batch as [workers * num_envs, time]; update_policy_weights_(), shutdown() and any other
+        attribute go to the RayCollector.
+
+    Raises:
+        ImportError: Ray is not installed (pip install 'ray[default]>=2.30').
+    """
     try:
         import ray  # noqa: F401
     except ImportError as err:

@@ -7,7 +7,9 @@ finished or not; in a steady state it is the mean episode length whatever the ba
 bounded by what has been seen (the mean finished length, or the mean length so far of the
 episodes running at the end), so that the synchronized first episodes of a run, none of which
 has ended yet, read as their length so far rather than as `max_steps`. Rates (fall, truncation,
-each termination cause) and footsteps reached are over the episodes that ended.
+each termination cause), footsteps reached, the return and each reward term's sum over an
+episode (unweighted, like the per-step `reward_terms`: its share of the return is weight x sum)
+are over the episodes that ended.
 
 `EpisodeCounts` holds sums, so batches merge (a benchmark averages over a fixed frame window,
 the same for every batch size).
@@ -37,6 +39,7 @@ class EpisodeCounts:
     episode_reward: float = 0.0  # sum over the ended episodes
     reward: float = 0.0  # sum of per-step rewards
     causes: dict[str, int] = field(default_factory=dict)
+    term_sums: dict[str, float] = field(default_factory=dict)  # per term: sum over the ended episodes
     running_length: float = math.nan  # mean length so far of the episodes running at the end
     running_footsteps: float = math.nan
 
@@ -56,6 +59,9 @@ class EpisodeCounts:
         counts.footsteps = float(reached[done].sum())
         if "episode_reward" in nxt.keys():
             counts.episode_reward = float(nxt.get("episode_reward").squeeze(-1)[done].sum())
+        terms = nxt.get("episode_reward_terms", None)  # footsteps.rollouts.env's RewardSum
+        if terms is not None:
+            counts.term_sums = {name: float(terms.get(name).squeeze(-1)[done].sum()) for name in terms.keys()}
         reward = nxt.get("reward_raw", None)
         if reward is None:
             reward = nxt.get("reward")
@@ -74,6 +80,8 @@ class EpisodeCounts:
     def merge(self, later: EpisodeCounts) -> EpisodeCounts:
         """This batch's counts followed by a later batch's (the running ones are the later's)."""
         causes = {k: self.causes.get(k, 0) + later.causes.get(k, 0) for k in {*self.causes, *later.causes}}
+        names = {*self.term_sums, *later.term_sums}
+        terms = {k: self.term_sums.get(k, 0.0) + later.term_sums.get(k, 0.0) for k in names}
         return EpisodeCounts(
             frames=self.frames + later.frames,
             ended=self.ended + later.ended,
@@ -84,6 +92,7 @@ class EpisodeCounts:
             episode_reward=self.episode_reward + later.episode_reward,
             reward=self.reward + later.reward,
             causes=causes,
+            term_sums=terms,
             running_length=later.running_length,
             running_footsteps=later.running_footsteps,
         )
@@ -106,6 +115,8 @@ class EpisodeCounts:
                 out[f"termination/{name}"] = n / self.ended
             out["footsteps_reached"] = self.footsteps / self.ended
             out["episode_reward"] = self.episode_reward / self.ended
+            for name, total in sorted(self.term_sums.items()):
+                out[f"episode_reward_terms/{name}"] = total / self.ended
         else:
             out["footsteps_reached"] = self.running_footsteps
         return out

@@ -156,8 +156,8 @@ def check_finished(cfg, run_dir: Path, status: dict) -> bool:
     (else ResumeConfigError, as on resume) and its frames complete this config's total_frames.
     A status that claims more than the checkpoint holds, or a missing checkpoint, is not believed:
     False (the job runs, resuming from the checkpoint when there is one)."""
+    from footsteps.checkpoint import checkpoint_path, load_checkpoint
     from footsteps.config import upgrade_saved_config
-    from footsteps.training.checkpoint import checkpoint_path, load_checkpoint
     from footsteps.training.resume_check import check_resume_config, with_current_defaults
 
     path = checkpoint_path(run_dir)
@@ -249,13 +249,7 @@ def run_job(dcfg: DictConfig) -> float:
     }
     in_job = False
     try:
-        from footsteps.config_checks import ConfigError
-
-        if multirun and dcfg.get("run_dir"):
-            raise ConfigError(
-                "run_dir is set in a multirun: every job would share it. Leave run_dir unset "
-                "(each job gets hydra.sweep.dir/<overrides>) and set hydra.sweep.dir instead"
-            )
+        _refuse_run_dir_in_multirun(dcfg, multirun)
         cfg = checked_config(dcfg, run_dir)
         in_job = True  # from here on train_job records its own attempt in the status
         metrics = train_job(cfg, run_dir, job, multirun=multirun)
@@ -266,29 +260,49 @@ def run_job(dcfg: DictConfig) -> float:
         log.error("job %s refused (the sweep goes on): %s", run_dir, err)
         return float("nan")
     except Exception as err:
-        previous = read_status(run_dir) if run_dir.is_dir() else None
-        if (not in_job or (previous or {}).get("state") != "failed") and _owned(run_dir, dcfg.get("resume", True), err):
-            fields = {"job": job, "error": f"{type(err).__name__}: {err}", "traceback": traceback.format_exc()}
-            if not in_job:  # refused before train_job: this launch is an attempt all the same
-                fields["attempts"] = ((previous or {}).get("attempts") or 0) + 1
-                total = OmegaConf.select(dcfg, "algo.total_frames", throw_on_missing=False)
-                if isinstance(total, int) and not isinstance(total, bool):
-                    fields["total_frames"] = total
-            try:  # failed before training
-                write_status(run_dir, "failed", **fields)
-            except OSError as status_err:
-                log.warning("could not write the status of %s: %s", run_dir, status_err)
+        _record_failure(dcfg, run_dir, job, err, in_job)
         if not multirun:
             if is_user_fault(err):
                 exit_with_message(err, run_dir)
             raise
         log.exception("job %s failed (the sweep goes on)", run_dir)
         return float("nan")
+    _exit_if_stopped_by_signal(run_dir, multirun)
+    return float(metrics.get("train/episode_reward", float("nan")))
+
+
+def _refuse_run_dir_in_multirun(dcfg: DictConfig, multirun: bool) -> None:
+    from footsteps.config_checks import ConfigError
+
+    if multirun and dcfg.get("run_dir"):
+        raise ConfigError(
+            "run_dir is set in a multirun: every job would share it. Leave run_dir unset "
+            "(each job gets hydra.sweep.dir/<overrides>) and set hydra.sweep.dir instead"
+        )
+
+
+def _record_failure(dcfg: DictConfig, run_dir: Path, job: dict, err: Exception, in_job: bool) -> None:
+    """Mark the job failed (call from the except block: the status keeps the traceback), unless
+    train_job already did or the folder is not ours to write in."""
+    previous = read_status(run_dir) if run_dir.is_dir() else None
+    if (not in_job or (previous or {}).get("state") != "failed") and _owned(run_dir, dcfg.get("resume", True), err):
+        fields = {"job": job, "error": f"{type(err).__name__}: {err}", "traceback": traceback.format_exc()}
+        if not in_job:  # refused before train_job: this launch is an attempt all the same
+            fields["attempts"] = ((previous or {}).get("attempts") or 0) + 1
+            total = OmegaConf.select(dcfg, "algo.total_frames", throw_on_missing=False)
+            if isinstance(total, int) and not isinstance(total, bool):
+                fields["total_frames"] = total
+        try:  # failed before training
+            write_status(run_dir, "failed", **fields)
+        except OSError as status_err:
+            log.warning("could not write the status of %s: %s", run_dir, status_err)
+
+
+def _exit_if_stopped_by_signal(run_dir: Path, multirun: bool) -> None:
     stopped = read_status(run_dir) or {}
     if not multirun and stopped.get("state") == "stopped" and stopped.get("signal") in signal.Signals.__members__:
         # Saved, but not finished: say so to the shell or scheduler (128 + signal, as shells do).
         sys.exit(128 + signal.Signals[stopped["signal"]].value)
-    return float(metrics.get("train/episode_reward", float("nan")))
 
 
 def checked_config(dcfg: DictConfig, run_dir: Path | None = None):
@@ -400,10 +414,10 @@ def fault_message(err: BaseException, run_dir: Path | None = None) -> str:
 
 def user_errors() -> tuple[type[BaseException], ...]:
     """Errors whose message says everything (bad input, what to do): no traceback for those."""
+    from footsteps.checkpoint import CheckpointDiskFullError, CheckpointError
     from footsteps.config_checks import ConfigError
     from footsteps.decoders import DecoderCheckpointError, DecoderFetchError
     from footsteps.safe_files import UnsafeFileError
-    from footsteps.training.checkpoint import CheckpointDiskFullError, CheckpointError
     from footsteps.training.resume_check import ResumeConfigError
 
     return (
@@ -454,6 +468,31 @@ def _train_locked(cfg, run_dir: Path, lock: RunLock, job: dict | None, multirun:
         return dict(status.get("metrics") or {})
     attempt = ((status or {}).get("attempts") or 0) + 1 if cfg.resume else 1
     common = {"total_frames": cfg.algo.total_frames, "job": job or {}, "attempts": attempt}
+    _mark_running(run_dir, common)
+    trainer = stop = None
+    try:
+        trainer = Trainer(cfg, run_dir, lock=lock)
+        if attempt > 1 or trainer.frames:
+            common["resumed_from"] = trainer.frames
+        with StopRequest() as stop:
+            metrics = trainer.train(stop)
+    except BaseException as err:
+        frames = trainer.frames if trainer is not None else (status or {}).get("frames", 0)
+        _record_stop_or_failure(run_dir, err, frames, common)
+        raise
+    finally:
+        if trainer is not None:
+            trainer.close()
+    metrics = {k: v for k, v in metrics.items() if isinstance(v, (int, float)) and math.isfinite(v)}
+    if stop.signal is None:
+        write_status(run_dir, "done", frames=trainer.frames, updates=trainer.updates, metrics=metrics, **common)
+        return metrics
+    _stopped_by_signal(run_dir, trainer, stop, metrics, common, lock, multirun)
+    return metrics
+
+
+def _mark_running(run_dir: Path, common: dict) -> None:
+    """This attempt's status: running here, now; the last attempt's error and signal cleared."""
     write_status(
         run_dir,
         "running",
@@ -465,36 +504,30 @@ def _train_locked(cfg, run_dir: Path, lock: RunLock, job: dict | None, multirun:
         signal=None,
         **common,
     )
-    trainer = stop = None
-    try:
-        trainer = Trainer(cfg, run_dir, lock=lock)
-        if attempt > 1 or trainer.frames:
-            common["resumed_from"] = trainer.frames
-        with StopRequest() as stop:
-            metrics = trainer.train(stop)
-    except BaseException as err:
-        frames = trainer.frames if trainer is not None else (status or {}).get("frames", 0)
-        interrupted = isinstance(err, KeyboardInterrupt)
-        try:  # not into a folder that was deleted meanwhile (that would make it again)
-            if run_dir.is_dir():
-                write_status(
-                    run_dir,
-                    "stopped" if interrupted else "failed",
-                    frames=frames,
-                    error=f"{type(err).__name__}: {err}",
-                    traceback=traceback.format_exc(),
-                    **common,
-                )
-        except OSError as status_err:
-            log.warning("could not write the status of %s: %s", run_dir, status_err)
-        raise
-    finally:
-        if trainer is not None:
-            trainer.close()
-    metrics = {k: v for k, v in metrics.items() if isinstance(v, (int, float)) and math.isfinite(v)}
-    if stop.signal is None:
-        write_status(run_dir, "done", frames=trainer.frames, updates=trainer.updates, metrics=metrics, **common)
-        return metrics
+
+
+def _record_stop_or_failure(run_dir: Path, err: BaseException, frames: int, common: dict) -> None:
+    """Status stopped (Ctrl-C) or failed, with the traceback: call from the except block."""
+    interrupted = isinstance(err, KeyboardInterrupt)
+    try:  # not into a folder that was deleted meanwhile (that would make it again)
+        if run_dir.is_dir():
+            write_status(
+                run_dir,
+                "stopped" if interrupted else "failed",
+                frames=frames,
+                error=f"{type(err).__name__}: {err}",
+                traceback=traceback.format_exc(),
+                **common,
+            )
+    except OSError as status_err:
+        log.warning("could not write the status of %s: %s", run_dir, status_err)
+
+
+def _stopped_by_signal(
+    run_dir: Path, trainer, stop, metrics: dict, common: dict, lock: RunLock, multirun: bool
+) -> None:
+    """Saved after a signal: status stopped, the folder free for the requeued job, the signal handed
+    on; a multirun ends instead of starting its next job."""
     name = signal.Signals(stop.signal).name
     write_status(
         run_dir, "stopped", frames=trainer.frames, updates=trainer.updates, signal=name, metrics=metrics, **common
@@ -504,7 +537,6 @@ def _train_locked(cfg, run_dir: Path, lock: RunLock, job: dict | None, multirun:
     if multirun:
         log.warning("%s: stopped by %s; ending the sweep (re-launch it to resume)", run_dir, name)
         sys.exit(128 + stop.signal)
-    return metrics
 
 
 def _is_submitit_handler(handler) -> bool:

@@ -15,13 +15,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDictBase
 from tqdm import tqdm
 
-from footsteps.config import Config, upgrade_saved_config
-from footsteps.config_checks import check_config
-from footsteps.learners import make_learner
-from footsteps.run_folder import claim_run_folder, config_file
-from footsteps.task.balance_assist import AssistLevel
-from footsteps.training.builders import make_env
-from footsteps.training.checkpoint import (
+from footsteps.checkpoint import (
     checked_load,
     checkpoint_entry,
     checkpoint_path,
@@ -33,6 +27,12 @@ from footsteps.training.checkpoint import (
     set_rng_state,
     upgrade_checkpoint,
 )
+from footsteps.config import Config, upgrade_saved_config
+from footsteps.config_checks import check_config
+from footsteps.learners import make_learner
+from footsteps.rollouts.env import make_env
+from footsteps.run_folder import claim_run_folder, config_file
+from footsteps.task.balance_assist import AssistLevel
 from footsteps.training.collectors import make_collector
 from footsteps.training.episode_stats import EpisodeCounts
 from footsteps.training.metrics_logger import MetricsLogger

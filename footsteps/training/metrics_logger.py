@@ -32,12 +32,6 @@ _RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 BACKENDS = ("wandb", "csv", "none")
 
 
-def wandb_group(cfg, run_name: str) -> str:
-    """The wandb group of a run: logger.group (a sweep's name in a multirun), else the run's own
-    name, so that its evaluation runs (job_type=eval) join it."""
-    return cfg.group or run_name
-
-
 class CsvWriter:
     def __init__(self, path: Path):
         self.path = path
@@ -156,7 +150,7 @@ class MetricsLogger:
         run = wandb.init(
             project=cfg.project,
             entity=cfg.entity,
-            group=wandb_group(cfg, name),
+            group=cfg.wandb_group(name),
             job_type="train",
             name=name,
             tags=list(cfg.tags) or None,

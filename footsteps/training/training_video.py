@@ -1,8 +1,8 @@
 """An evaluation video of the policy being trained, every logger.video_every collected frames.
 
 The video is one deterministic episode of logger.video_mode (the evaluation's forced mode,
-footsteps.evaluation.modes) in a one-simulation env of its own, seeded by the run's seed, and
-rendered by the evaluation's video path (footsteps.evaluation.video). The training env, its
+footsteps.rollouts.modes) in a one-simulation env of its own, seeded by the run's seed, and
+rendered by the evaluation's video path (footsteps.rollouts.video). The training env, its
 random streams and the collector are not touched, so videos do not change what a run computes.
 The env is always the CPU MuJoCo backend with a CPU copy of the policy: a single episode does not
 need warp or a GPU. Without a GL backend, the first attempt says why and no more are made.
@@ -36,11 +36,10 @@ def record_policy_video(cfg, actor, path: Path, mode: str) -> tuple[Path | None,
     Returns (the file, None), or (None, why there is no video)."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-    from footsteps.evaluation.modes import mode_config
-    from footsteps.evaluation.rollout import roll_out
-    from footsteps.evaluation.schema import VideoConfig
-    from footsteps.evaluation.video import EpisodeVideo
-    from footsteps.training.builders import make_env
+    from footsteps.rollouts.env import make_env
+    from footsteps.rollouts.modes import mode_config
+    from footsteps.rollouts.rollout import roll_out
+    from footsteps.rollouts.video import EpisodeVideo, VideoConfig
 
     video_cfg, curriculum_frames = mode_config(cfg, mode, num_envs=1)
     video_cfg.env = dataclasses.replace(video_cfg.env, backend="mujoco")
@@ -72,7 +71,7 @@ class TrainingVideos:
         if self.every < 0:
             raise ValueError(f"logger.video_every must be >= 0 frames (0: no videos), got {self.every}")
         if self.every:
-            from footsteps.evaluation.modes import check_modes
+            from footsteps.rollouts.modes import check_modes
 
             check_modes([self.mode])  # a misspelled logger.video_mode fails at start
 

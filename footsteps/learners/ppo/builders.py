@@ -12,7 +12,23 @@ from footsteps.learners.ppo.models import make_models as make_ppo_models
 
 
 def make_models(cfg, env) -> PPOModels:
-    """Actor, critic and their shared observation norm for `env`'s observation and action box."""
+    """Actor, critic and their shared observation norm for `env`'s observation and action box.
+
+    Args:
+        cfg: the run's Config: algo.hidden_sizes / activation / normalize_observations /
+            ortho_init / min_std and arch.init_std / action_bound are read.
+        env: the env (footsteps.rollouts.env.make_env); observation_spec["observation"] gives
+            the input width, env.action_spec the actor's box.
+
+    Returns:
+        models.make_models' PPOModels: `actor` a ProbabilisticActor "observation" -> "loc",
+        "scale", "action", "action_log_prob"; `critic` a ValueOperator "observation" ->
+        "state_value"; `obs_norm`; `head` (head.net: observation -> mean action). On the CPU.
+
+    Raises:
+        ValueError: the env's action box is not +-arch.action_bound, algo.activation is not
+            tanh / relu / elu, or arch.init_std <= 0.
+    """
     spec = checked_action_spec(cfg, env)
     return make_ppo_models(
         observation_size(env),
@@ -27,7 +43,24 @@ def make_models(cfg, env) -> PPOModels:
 
 
 def make_loss(cfg, actor, critic):
-    """(ClipPPOLoss, GAE, ReturnNormalizer) of algo's settings."""
+    """(ClipPPOLoss, GAE, ReturnNormalizer) of algo's settings.
+
+    Args:
+        cfg: the run's Config; algo.gamma / gae_lambda / clip_epsilon / entropy_coef /
+            critic_coef / normalize_rewards are read.
+        actor: the policy ProbabilisticActor ("observation" -> "loc", "scale", "action",
+            "action_log_prob"), from make_models.
+        critic: the ValueOperator ("observation" -> "state_value") GAE bootstraps from.
+
+    Returns:
+        A tuple (loss, advantage, return_norm): `loss` a ClipPPOLoss (clip_epsilon, l2 critic
+        loss weighted critic_coef, the entropy bonus only when entropy_coef > 0, advantages
+        normalized in each forward, i.e. per minibatch) whose output holds "loss_objective",
+        "loss_critic" and "loss_entropy" (when on) among others; `advantage` a GAE module (gamma, lmbda=gae_lambda, not
+        averaged) that writes "advantage" and "value_target"; `return_norm` a ReturnNormalizer
+        that scales rewards by the running std of the discounted return (the identity when
+        algo.normalize_rewards is false).
+    """
     algo = cfg.algo
     advantage = GAE(gamma=algo.gamma, lmbda=algo.gae_lambda, value_network=critic, average_gae=False)
     loss = ClipPPOLoss(
@@ -44,8 +77,27 @@ def make_loss(cfg, actor, critic):
 
 
 def make_mirror_loss(cfg, env, policy_mean):
-    """The symmetry loss of algo.mirror_coef > 0 (footsteps.learners.mirror) over
-    `policy_mean` (observation -> mean action), else None."""
+    """The symmetry loss of algo.mirror_coef > 0 (footsteps.learners.mirror) over `policy_mean`, else None.
+
+    The mirror maps come from a walker-only model (build_humanoid_model(num_step_boxes=0)).
+
+    Args:
+        cfg: the run's Config; algo.mirror_coef (<= 0: no loss) and env.observation_keys (the
+            order of the concatenated observation) are read.
+        env: the TransformedEnv; a LowLevelDecoder among its transforms makes the loss compare
+            decoded joint targets instead of actions.
+        policy_mean: a module observation [..., obs_dim] -> mean action [..., action_dim]
+            (PPOModels.head.net; a latent for the decoder archs).
+
+    Returns:
+        A MirrorLoss, called on a batch with "observation" (and "decoder_proprio" with a
+        decoder) to give the scalar MSE between the mean on mirrored observations and the
+        mirrored mean (of the decoded targets with a decoder); None when algo.mirror_coef <= 0.
+        The weight mirror_coef is not applied here.
+
+    Raises:
+        KeyError: an env.observation_keys entry (or a decoder observation) has no mirror map.
+    """
     if cfg.algo.mirror_coef <= 0:
         return None
     from footsteps.decoders import LowLevelDecoder

@@ -89,7 +89,36 @@ def make_models(
     ortho_init: bool = True,
     min_std: float = 0.0,
 ) -> PPOModels:
-    """The policy (observation -> action distribution) and the critic (observation -> value)."""
+    """The policy (observation -> action distribution) and the critic (observation -> value).
+
+    Both networks are MLPs behind one shared ObservationNorm (the same module in both).
+
+    Args:
+        observation_size: width of the assembled "observation" vector.
+        action_spec: the env's action spec (a Bounded box, possibly batched [num_envs, dim]);
+            its last dimension is the action size and it becomes the actor's `spec`.
+        hidden_sizes: hidden layer widths, shared by actor and critic (algo.hidden_sizes).
+        activation: "tanh" | "relu" | "elu" (algo.activation).
+        init_std: the initial std of every action dimension, in action units (arch.init_std;
+            must be > 0).
+        normalize_observations: False makes the ObservationNorm the identity.
+        ortho_init: SB3's orthogonal init (orthogonal_init: policy head gain 0.01, critic head
+            1.0, hidden layers sqrt(2), zero biases); False: PyTorch's default init.
+        min_std: a floor on the std (the log-std is clamped to log(min_std)); 0: none.
+
+    Returns:
+        PPOModels: `actor` a ProbabilisticActor reading "observation" and writing "loc",
+        "scale" (exp of a learned state-independent log-std, floored at min_std), "action"
+        (IndependentNormal: a sample under ExplorationType.RANDOM, the default, "loc" under
+        DETERMINISTIC; not clipped to the spec's box) and its log-probability
+        ("action_log_prob"); `critic` a ValueOperator "observation" -> "state_value";
+        `obs_norm` the shared normalizer; `head` the GaussianHead (head.net: observation ->
+        mean action, head.log_std). Unpacking gives (actor, critic, obs_norm).
+
+    Raises:
+        ValueError: `activation` is not tanh / relu / elu, or `init_std` <= 0 (math.log's
+            domain error).
+    """
     obs_norm = ObservationNorm(observation_size, enabled=normalize_observations)
     action_dim = action_spec.shape[-1]
     actor_mlp = _mlp(observation_size, action_dim, hidden_sizes, activation)

@@ -86,7 +86,25 @@ def unbatched_action_spec(env):
 
 
 def build_actor(cfg, env, safe_tanh: bool | None = None):
-    """The policy of this learner over `env` (make_policy and the learner share it)."""
+    """The policy of this learner over `env` (make_policy and the learner share it).
+
+    Args:
+        cfg: the run's Config: algo.hidden_sizes / activation / normalize_observations / compile
+            and arch.init_std / action_bound are read.
+        env: the env; env.action_spec is checked against arch.action_bound, its unbatched action
+            spec (action_spec_unbatched) is the actor's box and observation_spec["observation"]
+            gives the input width.
+        safe_tanh: TanhNormal's safe_tanh; None: on unless algo.compile (it breaks torch.compile).
+
+    Returns:
+        (actor, obs_norm) of models.make_actor, on the CPU (callers move it to cfg.device): a
+        ProbabilisticActor "observation" -> "loc", "scale", "action" (TanhNormal over the env's
+        box) and the ObservationNorm at its input.
+
+    Raises:
+        ValueError: the env's action box is not +-arch.action_bound, or algo.activation is not
+            tanh / relu / elu.
+    """
     algo = cfg.algo
     checked_action_spec(cfg, env)  # the box is arch.action_bound, as for every learner
     spec = unbatched_action_spec(env)
@@ -115,10 +133,22 @@ class SACLearner(Learner):
         self.actor.to(self.device)
         self.policy = self.actor
         spec = unbatched_action_spec(env)
-        action_dim = spec.shape[-1]
-        critics = models.make_critics(
+        critics = self._make_critics(env.observation_spec["observation"].shape[-1], spec.shape[-1])
+        self.loss = self._make_loss(critics, spec)
+        self.target_updater = SoftUpdate(self.loss, tau=algo.tau) if algo.variant == "sac" else None
+        self._make_optimizers()
+        self.replay = Replay(algo.buffer_size, algo.batch_size, device=self.device)
+        self.gradient_steps = 0  # critic steps, cumulative
+        self.actor_steps = 0
+        self.step_debt = 0.0  # gradient steps owed: the fraction of utd_ratio * frames carried on
+        self._compiled_step = torch.compile(self._step) if algo.compile else self._step
+
+    def _make_critics(self, observation_dim: int, action_dim: int):
+        """The ensemble of algo.num_critics Q-networks, sharing the actor's observation statistics."""
+        algo = self.algo
+        return models.make_critics(
             self.obs_norm,
-            env.observation_spec["observation"].shape[-1],
+            observation_dim,
             action_dim,
             algo.num_critics,
             algo.critic_type,
@@ -127,28 +157,30 @@ class SACLearner(Learner):
             algo.renorm_momentum,
             algo.renorm_warmup_steps,
         )
+
+    def _make_loss(self, critics, spec) -> SACLoss | CrossQLoss:
+        """SACLoss (with delayed target critics) or CrossQLoss, its TD(0) estimator, on the device."""
+        algo = self.algo
         common = dict(
             num_qvalue_nets=algo.num_critics,
             loss_function="l2",
             alpha_init=algo.init_alpha,
             fixed_alpha=algo.fixed_alpha,
-            target_entropy=target_entropy(algo.target_entropy, action_dim),
+            target_entropy=target_entropy(algo.target_entropy, spec.shape[-1]),
             action_spec=spec,
             deactivate_vmap=not algo.critic_vmap,
         )
         if algo.variant == "sac":
-            self.loss = SACLoss(self.actor, critics, delay_qvalue=True, **common)
+            loss = SACLoss(self.actor, critics, delay_qvalue=True, **common)
         else:
-            self.loss = CrossQLoss(self.actor, critics, **common)
-        self.loss.make_value_estimator(gamma=algo.gamma)
-        self.loss.to(self.device)
-        self.target_updater = SoftUpdate(self.loss, tau=algo.tau) if algo.variant == "sac" else None
+            loss = CrossQLoss(self.actor, critics, **common)
+        loss.make_value_estimator(gamma=algo.gamma)
+        loss.to(self.device)
+        return loss
 
-        def adam(params, lr):
-            return torch.optim.Adam(
-                params, lr=lr, betas=(algo.adam_beta1, 0.999), fused=True if algo.fused_adam else None
-            )
-
+    def _make_optimizers(self) -> None:
+        """An Adam per network (actor, critics) and, unless fixed_alpha, one for log alpha."""
+        algo = self.algo
         self.actor_params = [p for p in self.actor.parameters() if p.requires_grad]
         self.critic_params = [
             p
@@ -156,16 +188,15 @@ class SACLearner(Learner):
             if isinstance(p, torch.nn.Parameter) and p.requires_grad
         ]
         self.optimizers = {
-            "actor": adam(self.actor_params, algo.actor_lr),
-            "critic": adam(self.critic_params, algo.critic_lr),
+            "actor": self._adam(self.actor_params, algo.actor_lr),
+            "critic": self._adam(self.critic_params, algo.critic_lr),
         }
         if not algo.fixed_alpha:
-            self.optimizers["alpha"] = adam([self.loss.log_alpha], algo.alpha_lr)
-        self.replay = Replay(algo.buffer_size, algo.batch_size, device=self.device)
-        self.gradient_steps = 0  # critic steps, cumulative
-        self.actor_steps = 0
-        self.step_debt = 0.0  # gradient steps owed: the fraction of utd_ratio * frames carried on
-        self._compiled_step = torch.compile(self._step) if algo.compile else self._step
+            self.optimizers["alpha"] = self._adam([self.loss.log_alpha], algo.alpha_lr)
+
+    def _adam(self, params, lr: float) -> torch.optim.Adam:
+        algo = self.algo
+        return torch.optim.Adam(params, lr=lr, betas=(algo.adam_beta1, 0.999), fused=True if algo.fused_adam else None)
 
     # -- one gradient step ----------------------------------------------------------------------
 
@@ -281,7 +312,7 @@ class SACLearner(Learner):
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        from footsteps.training.checkpoint import CheckpointError
+        from footsteps.checkpoint import CheckpointError
 
         if state.get("variant") != self.algo.variant:
             raise CheckpointError(

@@ -158,6 +158,31 @@ def make_actor(
     The pre-tanh std starts at init_std / half the box's width (arch.init_std is in action
     units: 0.5 of [-1, 1] for simple, 2.5 of +-3 for the latent archs), through a biased
     softplus so that a zero network output gives it.
+
+    Args:
+        observation_size: width of the assembled "observation" vector.
+        action_spec: the env's action spec, a Bounded box (batched or not); low / high are
+            taken from its first row (action_box) and the spec itself becomes the actor's.
+        hidden_sizes: hidden layer widths of the MLP (algo.hidden_sizes).
+        activation: "tanh" | "relu" | "elu" (algo.activation).
+        init_std: the initial std in action units (arch.init_std); the pre-tanh std starts at
+            max(init_std / mean half-width of the box, 2 * MIN_SCALE). A start below 0.01 (the
+            biased softplus's min_val) is not reachable: it starts at about 0.01 instead.
+        normalize_observations: False makes the ObservationNorm the identity.
+        safe_tanh: TorchRL's TanhNormal safe_tanh (clamps the tanh away from +-1); off for
+            torch.compile, which it breaks.
+
+    Returns:
+        (actor, obs_norm): `actor` a ProbabilisticActor whose network (ObservationNorm, MLP,
+        NormalParamExtractor) reads "observation" and writes "loc" and "scale" (pre-tanh; scale
+        > 0.01, the biased softplus's own floor, so scale_lb=MIN_SCALE never binds), then
+        "action" from a TanhNormal(low, high, tanh_loc=False): a sample under
+        ExplorationType.RANDOM (the default), the tanh of the mean scaled to the box under
+        DETERMINISTIC; no log-probability is written (return_log_prob=False). `obs_norm` is
+        the actor's input ObservationNorm (its first layer), for the critics to share.
+
+    Raises:
+        ValueError: `activation` is not tanh / relu / elu.
     """
     low, high = action_box(action_spec)
     half = float(((high - low) / 2).mean())
@@ -205,7 +230,33 @@ def make_critics(
     renorm_momentum: float = 0.01,
     renorm_warmup: int = 100_000,
 ) -> list[ValueOperator]:
-    """`num` independently initialized Q networks (the loss stacks their parameters)."""
+    """`num` independently initialized Q networks (the loss stacks their parameters).
+
+    Args:
+        norm: the actor's ObservationNorm (make_actor); each critic applies it through a
+            SharedNorm reference, so its statistics are not in the critics' parameters/buffers.
+        observation_size: width of the "observation" vector.
+        action_dim: the action size (one env's; the critic input is observation_size +
+            action_dim wide).
+        num: how many Q networks (algo.num_critics).
+        critic_type: "mlp" | "layernorm" | "simba" | "batchrenorm" (algo.critic_type; see
+            critic_net).
+        hidden: hidden widths (algo.critic_hidden_sizes); for simba one width per residual
+            block, all equal.
+        activation: "tanh" | "relu" | "elu" (algo.activation).
+        renorm_momentum: batchrenorm's running-statistics momentum (algo.renorm_momentum).
+        renorm_warmup: batchrenorm's gradient steps of plain batch norm before renormalization
+            (algo.renorm_warmup_steps).
+
+    Returns:
+        A list of `num` ValueOperators, each reading "observation" and "action" and writing
+        "state_action_value" [..., 1] (QNet: the shared norm on the observation, concatenated
+        with the raw action, then the critic network).
+
+    Raises:
+        ValueError: `num` < 1, `critic_type` or `activation` not known, `hidden` empty, or
+            unequal widths for simba.
+    """
     if num < 1:
         raise ValueError(f"algo.num_critics must be at least 1, got {num}")
     return [

@@ -25,8 +25,8 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
+from footsteps.checkpoint import CheckpointDiskFullError, CheckpointError
 from footsteps.safe_files import check_regular_file, refused_global
-from footsteps.training.checkpoint import CheckpointDiskFullError, CheckpointError
 
 KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"), ("next", "terminated"), ("next", "done"))
 FORMAT = 1
@@ -154,71 +154,95 @@ class Replay:
 
     def load(self, folder: str | Path, state: dict[str, Any]) -> None:
         """Read back the file `state` (what state() gave) names, checked against it."""
-        for field in ("file", "len", "cursor", "added", "keys"):
-            if field not in state:
-                raise CheckpointError(
-                    f"the checkpoint's replay record lacks {field!r}: it was not written by this SAC "
-                    "learner; start the run afresh (resume=false)"
-                )
+        _check_record(state)
         path = Path(folder) / state["file"]
-        fix = (
-            "the checkpoint and its replay buffer do not belong together; restore the file from a "
-            "backup, or start the run afresh (resume=false)"
-        )
         if state["len"] == 0 and not path.exists():
+            # An empty buffer may have no file: nothing was saved before the first batch.
             self.buffer = self._new_buffer()
             self._saved = None
             return
-        if not path.exists():
-            raise CheckpointError(f"{path}: the replay buffer the checkpoint refers to is missing; {fix}")
-        check_regular_file(path, "replay buffer")
-        try:
-            payload = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
-        except pickle.UnpicklingError as err:
-            name = refused_global(err)
-            what = f"it references {name}, which a replay file never holds" if name else str(err).splitlines()[0]
-            raise CheckpointError(f"{path}: refusing the replay buffer ({what}); {fix}") from None
-        except Exception as err:  # truncated or foreign files raise several types
-            raise CheckpointError(
-                f"{path} is not a readable replay buffer ({type(err).__name__}: "
-                f"{next(iter(str(err).splitlines()), '')}); {fix}"
-            ) from None
-        if (
-            not isinstance(payload, dict)
-            or payload.get("format") != FORMAT
-            or not isinstance(payload.get("data"), dict)
-        ):
-            raise CheckpointError(f"{path} is not a footsteps replay buffer of format {FORMAT}; {fix}")
-        data = payload["data"]
-        problems = []
-        for field in ("len", "cursor", "added"):
-            if payload.get(field) != state[field]:
-                problems.append(f"{field} {payload.get(field)} (the checkpoint recorded {state[field]})")
-        if set(data) != set(state["keys"]):
-            problems.append(f"keys {sorted(data)} (the checkpoint recorded {sorted(state['keys'])})")
-        else:
-            for name, (shape, dtype) in state["keys"].items():
-                t = data[name]
-                if not isinstance(t, torch.Tensor):
-                    problems.append(f"{name} is a {type(t).__name__}, not a tensor")
-                elif list(t.shape) != [state["len"], *shape] or str(t.dtype) != dtype:
-                    problems.append(
-                        f"{name} has shape {list(t.shape)} and {t.dtype} "
-                        f"(the checkpoint recorded {[state['len'], *shape]} and {dtype})"
-                    )
-        if state["len"] > self.size or state["cursor"] >= max(self.size, 1):
-            problems.append(
-                f"{state['len']} transitions at cursor {state['cursor']} do not fit "
-                f"algo.buffer_size={self.size} (keep the run's buffer_size to resume it)"
-            )
+        payload = _read_payload(path)
+        problems = _payload_mismatches(payload, state) + self._size_mismatches(state)
         if problems:
             raise CheckpointError(
-                f"{path}: the replay buffer does not match the checkpoint: {'; '.join(problems)}; {fix}"
+                f"{path}: the replay buffer does not match the checkpoint: {'; '.join(problems)}; {_FIX}"
             )
+        self._restore(payload["data"], state)
+        self._saved = path.name
+
+    def _size_mismatches(self, state: dict[str, Any]) -> list[str]:
+        """Whether the recorded length and cursor fit this buffer's size."""
+        if state["len"] > self.size or state["cursor"] >= max(self.size, 1):
+            return [
+                f"{state['len']} transitions at cursor {state['cursor']} do not fit "
+                f"algo.buffer_size={self.size} (keep the run's buffer_size to resume it)"
+            ]
+        return []
+
+    def _restore(self, data: dict[str, torch.Tensor], state: dict[str, Any]) -> None:
+        """A new buffer holding `data`, its ring cursor and count as recorded."""
         buffer = self._new_buffer()
         if state["len"]:
             buffer.extend(TensorDict({_key(n): t for n, t in data.items()}, batch_size=[state["len"]]))
         buffer._writer._cursor = state["cursor"]
         buffer._writer._write_count = state["added"]
         self.buffer = buffer
-        self._saved = path.name
+
+
+_FIX = (
+    "the checkpoint and its replay buffer do not belong together; restore the file from a "
+    "backup, or start the run afresh (resume=false)"
+)
+
+
+def _check_record(state: dict[str, Any]) -> None:
+    """The checkpoint's replay record has every field state() writes."""
+    for field in ("file", "len", "cursor", "added", "keys"):
+        if field not in state:
+            raise CheckpointError(
+                f"the checkpoint's replay record lacks {field!r}: it was not written by this SAC "
+                "learner; start the run afresh (resume=false)"
+            )
+
+
+def _read_payload(path: Path) -> dict[str, Any]:
+    """The replay file's dict, read with weights_only; a missing, foreign or broken file is a CheckpointError."""
+    if not path.exists():
+        raise CheckpointError(f"{path}: the replay buffer the checkpoint refers to is missing; {_FIX}")
+    check_regular_file(path, "replay buffer")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
+    except pickle.UnpicklingError as err:
+        name = refused_global(err)
+        what = f"it references {name}, which a replay file never holds" if name else str(err).splitlines()[0]
+        raise CheckpointError(f"{path}: refusing the replay buffer ({what}); {_FIX}") from None
+    except Exception as err:  # truncated or foreign files raise several types
+        raise CheckpointError(
+            f"{path} is not a readable replay buffer ({type(err).__name__}: "
+            f"{next(iter(str(err).splitlines()), '')}); {_FIX}"
+        ) from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT or not isinstance(payload.get("data"), dict):
+        raise CheckpointError(f"{path} is not a footsteps replay buffer of format {FORMAT}; {_FIX}")
+    return payload
+
+
+def _payload_mismatches(payload: dict[str, Any], state: dict[str, Any]) -> list[str]:
+    """Where the file differs from the checkpoint's record: counts, keys, each tensor's shape and dtype."""
+    data = payload["data"]
+    problems = []
+    for field in ("len", "cursor", "added"):
+        if payload.get(field) != state[field]:
+            problems.append(f"{field} {payload.get(field)} (the checkpoint recorded {state[field]})")
+    if set(data) != set(state["keys"]):
+        problems.append(f"keys {sorted(data)} (the checkpoint recorded {sorted(state['keys'])})")
+        return problems
+    for name, (shape, dtype) in state["keys"].items():
+        t = data[name]
+        if not isinstance(t, torch.Tensor):
+            problems.append(f"{name} is a {type(t).__name__}, not a tensor")
+        elif list(t.shape) != [state["len"], *shape] or str(t.dtype) != dtype:
+            problems.append(
+                f"{name} has shape {list(t.shape)} and {t.dtype} "
+                f"(the checkpoint recorded {[state['len'], *shape]} and {dtype})"
+            )
+    return problems

@@ -19,12 +19,39 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 import torch
 
+from footsteps.envs.render import RenderOptions
+
 log = logging.getLogger(__name__)
+
+
+@dataclass
+class CameraConfig:
+    """A free camera that follows the root: lookat = root position, fixed angles. The defaults
+    are FootstepEnv.render()'s (footsteps.envs.render.RenderOptions)."""
+
+    distance: float = RenderOptions.distance  # m
+    azimuth: float = RenderOptions.azimuth  # degrees, relative to the heading at spawn (90: side)
+    elevation: float = RenderOptions.elevation  # degrees
+    relative_azimuth: bool = RenderOptions.relative_azimuth  # False: azimuth in the world frame
+
+
+@dataclass
+class VideoConfig:
+    width: int = RenderOptions.width
+    height: int = RenderOptions.height  # at most the model's offscreen buffer (640 x 480)
+    frame_skip: int = 1  # render every k-th env step (fps = 1 / (k * control_timestep))
+    max_frames: Optional[int] = None  # None: the whole first episode of each mode
+    shadows: bool = RenderOptions.shadows  # off: about 5x faster with software (llvmpipe) EGL
+    reflections: bool = RenderOptions.reflections
+    overlay: bool = True  # mode, step and footsteps reached written on every frame
+    camera: CameraConfig = field(default_factory=CameraConfig)
 
 
 class VideoUnavailable(RuntimeError):
@@ -32,7 +59,7 @@ class VideoUnavailable(RuntimeError):
 
 
 def render_options(cfg) -> dict:
-    """FootstepEnv.render() options of an evaluation VideoConfig (footsteps.evaluation.schema)."""
+    """FootstepEnv.render() options of an evaluation VideoConfig ."""
     return {
         "width": int(cfg.width),
         "height": int(cfg.height),
@@ -91,7 +118,7 @@ class Mp4Sink:
 
 
 class EpisodeVideo:
-    """Records env 0's first episode of a rollout (footsteps.evaluation.rollout.roll_out).
+    """Records env 0's first episode of a rollout (footsteps.rollouts.rollout.roll_out).
 
     `attach()` appends PixelRenderTransform to the env. That transform resets the env once to
     learn the frame's spec, which draws episode starts; the caller re-seeds the env afterwards,

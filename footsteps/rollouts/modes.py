@@ -11,9 +11,11 @@ from __future__ import annotations
 import copy
 import dataclasses
 
-from footsteps.evaluation.schema import EVAL_MODES
 from footsteps.task.balance_assist import BalanceAssist
 from footsteps.task.planner import MODES
+
+# The walking modes of thesis Fig 8.1, plus stairs (forward plans at full curriculum height).
+EVAL_MODES = ("standing", "forward", "backward", "lateral", "curved", "stairs")
 
 
 def check_modes(modes) -> list[str]:

@@ -1,7 +1,7 @@
-"""Deterministic rollouts of a trained policy in one walking mode, and their episodes.
+"""Deterministic rollouts of a policy in one walking mode, and their episodes.
 
-The run's own env and policy are rebuilt from its config (footsteps.training.builders) and the
-checkpoint's policy weights, which include the observation normalization statistics. Actions
+Training (its videos) and evaluation both roll policies out this way; evaluation rebuilds a
+run's env and policy from its config and checkpoint (footsteps.evaluation.policy_episodes). Actions
 are the Gaussian's mean (ExplorationType.DETERMINISTIC). `episodes` episodes are spread over
 `num_envs` simulations (env i runs episodes i, i + N, ...), each to termination or truncation;
 ended simulations are reset in place. For a given (seed, num_envs) the episodes are the same
@@ -23,8 +23,6 @@ import torch
 from tensordict import TensorDictBase
 
 from footsteps.envs.task_state import JOINTS_TORQUE
-from footsteps.evaluation.modes import mode_config
-from footsteps.evaluation.runs import RunError
 
 log = logging.getLogger(__name__)
 
@@ -119,7 +117,7 @@ def roll_out(env, policy, quota: np.ndarray, limit: int, video=None) -> TensorDi
 
     Returns the [num_envs, T] rollout, as env.rollout(T, policy, break_when_any_done=False)
     would (the same steps: TorchRL's step_and_maybe_reset), without the video's "pixels".
-    With `video` (an attached footsteps.evaluation.video.EpisodeVideo) frames are recorded until
+    With `video` (an attached footsteps.rollouts.video.EpisodeVideo) frames are recorded until
     env 0's first episode ends.
     """
     num_envs = len(quota)
@@ -156,56 +154,3 @@ def deterministic_episodes(env, policy, episodes: int, mode: str, max_steps: int
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         rollout = roll_out(env, policy, quota, limit, video)
     return episodes_of(rollout, mode, quota)
-
-
-def rollout_mode(
-    run,
-    mode: str,
-    episodes: int,
-    seed: int,
-    num_envs: int | None = None,
-    max_steps: int | None = None,
-    video=None,
-) -> tuple[list[EpisodeTrace], list[str], dict]:
-    """Roll out `episodes` deterministic episodes of `mode` for a LoadedRun.
-
-    Returns the traces (sorted by episode), the actuator names (Table 8.1's joints) and facts
-    about the env (control_timestep, max_steps, num_envs, plan_length, reward term weights).
-    `video`: an EpisodeVideo, attached here, that records env 0's first episode.
-    """
-    from footsteps.learners import make_policy
-    from footsteps.training.builders import make_env
-
-    if episodes < 1:
-        raise ValueError(f"episodes must be >= 1 (got {episodes})")
-    num_envs = int(num_envs or min(episodes, run.config.env.num_envs))
-    num_envs = max(1, min(num_envs, episodes))
-    cfg, curriculum_frames = mode_config(run.config, mode, num_envs, max_steps)
-    env = make_env(cfg, seed=seed)
-    try:
-        env.base_env.set_progress(frames=curriculum_frames)
-        actor = make_policy(cfg, env)
-        try:
-            actor.load_state_dict(run.state["policy"])
-        except RuntimeError as err:
-            raise RunError(
-                f"{run.files.checkpoint}: the policy weights do not fit the policy built from "
-                f"the run's config (arch={cfg.arch.name}): {err}"
-            ) from err
-        actor.eval()
-        if video is not None and video.attach(env):
-            env.set_seed(seed)  # the frame spec's probe reset drew starts: draw these again
-        elif video is not None:
-            video = None
-        traces = deterministic_episodes(env, actor, episodes, mode, cfg.env.termination.max_steps, video)
-        names = env.actuator_names
-        facts = {
-            "control_timestep": float(cfg.env.control_timestep),
-            "max_steps": int(cfg.env.termination.max_steps),
-            "num_envs": num_envs,
-            "plan_length": int(cfg.task.planner.num_steps),
-            "reward_weights": {k: float(v.weight) for k, v in cfg.reward.terms.items()},
-        }
-    finally:
-        env.close()
-    return traces, names, facts
