@@ -132,7 +132,7 @@ class CollectorConfig:
     """How frames are collected. `backend` follows torchrl.collectors.Collector."""
 
     name: str = MISSING
-    backend: str = MISSING  # direct (in-process) | process | ray
+    backend: str = MISSING  # single (in-process) | multiprocess | ray: the option names
     num_workers: int = MISSING  # collector processes (process / ray), each with its own batched env
     sync: bool = True
     ray_address: Optional[str] = None  # ray: an existing cluster ("auto"), else a local one
@@ -185,16 +185,27 @@ class Config:
     extra: dict[str, Any] = field(default_factory=dict)  # free-form notes, logged with the run
 
 
+OLD_COLLECTOR_BACKENDS = {"direct": "single", "process": "multiprocess"}  # renamed after the options
+
+
 def upgrade_saved_config(config: dict) -> dict:
     """A copy of a config saved by an older footsteps, in today's keys.
 
     reward.height_goal (before the height goal became one setting): null was the stand pose's
     height, which is today's default; a value is reward.terms.height.params.goal.
+    task.curriculum is today's task.stairs_curriculum (beside task.mode_curriculum), and
+    collector.backend direct / process are today's single / multiprocess (the option names).
     """
     config = copy.deepcopy(config)
     algo = config.get("algo")
     if isinstance(algo, dict):
         algo.setdefault("name", "ppo")  # before algo=sac, every run was PPO
+    task = config.get("task")
+    if isinstance(task, dict) and "curriculum" in task and "stairs_curriculum" not in task:
+        task["stairs_curriculum"] = task.pop("curriculum")
+    collector = config.get("collector")
+    if isinstance(collector, dict) and collector.get("backend") in OLD_COLLECTOR_BACKENDS:
+        collector["backend"] = OLD_COLLECTOR_BACKENDS[collector["backend"]]
     reward = config.get("reward") or {}
     if "height_goal" in reward:
         goal = reward.pop("height_goal")

@@ -86,7 +86,7 @@ ALGOS = ("ppo", "sac")
 SAC_VARIANTS = ("sac", "crossq")
 SAC_CRITIC_TYPES = ("mlp", "layernorm", "simba", "batchrenorm")
 ARCHS = ("simple", "locomotion", "general")
-COLLECTOR_BACKENDS = ("direct", "process", "ray")
+COLLECTOR_BACKENDS = ("single", "multiprocess", "ray")
 LOGGER_BACKENDS = ("wandb", "csv", "none")
 RESUME_VALUES = (True, False, "force")
 MAX_TOTAL_FRAMES = 1e12
@@ -445,7 +445,7 @@ def _section_problems(look: _Lookup, bad_keys: set[str], earlier: list[str]) -> 
         ("task.planner", partial(planner_problems, modes=MODES)),
         ("task.phase", phase_problems),
         ("task.targets", target_problems),
-        ("task.curriculum", stairs_problems),
+        ("task.stairs_curriculum", stairs_problems),
         ("task.mode_curriculum", partial(mode_curriculum_problems, modes=MODES)),
         ("task.balance_assist", partial(balance_assist_problems, schedules=SCHEDULES)),
     ):
@@ -478,10 +478,10 @@ def _cross_field_problems(look: _Lookup, algo_name: Any) -> list[str]:
         not look.missing("task.balance_assist.schedule")
         and not look.missing("collector.backend")
         and look.get("task.balance_assist.schedule") == "success"
-        and look.get("collector.backend") != "direct"
+        and look.get("collector.backend") != "single"
     ):
         problems.append(
-            "task.balance_assist.schedule=success needs collector=direct: the trainer "
+            "task.balance_assist.schedule=success needs collector=single: the trainer "
             "sets the assist's scale on its own env, which worker envs do not see; use "
             "schedule=frames with worker collectors"
         )

@@ -115,7 +115,7 @@ def target_problems(t: Any, key: str = "task.targets") -> list[str]:
     return problems
 
 
-def stairs_problems(c: Any, key: str = "task.curriculum") -> list[str]:
+def stairs_problems(c: Any, key: str = "task.stairs_curriculum") -> list[str]:
     problems = []
     start, end, height = _get(c, "start_frames"), _get(c, "end_frames"), _get(c, "max_height")
     if not (_frames(start) and _frames(end) and start <= end):

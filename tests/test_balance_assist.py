@@ -205,5 +205,5 @@ def test_the_trainer_lowers_the_level_and_a_resumed_run_keeps_it(tmp_path):
 def test_success_schedule_with_worker_collectors_is_a_clear_error():
     from footsteps.config_checks import ConfigError, check_config
 
-    with pytest.raises(ConfigError, match="schedule=success needs collector=direct"):
+    with pytest.raises(ConfigError, match="schedule=success needs collector=single"):
         check_config(_trainer_config("unused", ["collector=multiprocess"]))

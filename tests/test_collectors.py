@@ -50,7 +50,7 @@ def make_config(overrides=()):
         (["collector=multiprocess", "algo.frames_per_batch=260", "algo.minibatch_size=130"], "multiple of"),
         (["collector=multiprocess", "collector.sync=false"], "on-policy"),
         (["collector=multiprocess", "collector.num_workers=0"], "num_workers"),
-        (["collector.num_workers=2"], "backend=direct"),
+        (["collector.num_workers=2"], "backend=single"),
         (["collector.backend=mpi"], "collector.backend"),
     ],
 )

@@ -7,6 +7,7 @@ instantiate with OmegaConf.to_object, build the env of each architecture at tiny
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 
@@ -173,11 +174,11 @@ def test_paper_is_thesis_table_7_1(arch, overrides):
     assert algo.normalize_rewards is True
     assert list(algo.hidden_sizes) == [1024, 1024, 1024]
     assert algo.activation == "tanh"
-    assert cfg.task.curriculum.start_frames == 30e6
-    assert cfg.task.curriculum.end_frames == 80e6
-    assert cfg.task.curriculum.height(30e6) == 0.0
-    assert math.isclose(cfg.task.curriculum.height(80e6), cfg.task.curriculum.max_height)
-    assert math.isclose(cfg.task.curriculum.max_height, 0.1)
+    assert cfg.task.stairs_curriculum.start_frames == 30e6
+    assert cfg.task.stairs_curriculum.end_frames == 80e6
+    assert cfg.task.stairs_curriculum.height(30e6) == 0.0
+    assert math.isclose(cfg.task.stairs_curriculum.height(80e6), cfg.task.stairs_curriculum.max_height)
+    assert math.isclose(cfg.task.stairs_curriculum.max_height, 0.1)
     assert cfg.env.termination.max_steps == 800
     assert {k: t.weight for k, t in cfg.reward.terms.items()} == THESIS_REWARD_WEIGHTS
     # The batch splits into whole env steps and whole minibatches.
@@ -292,11 +293,11 @@ def test_invalid_batch_sizes_fail_at_start(overrides, match, tmp_path):
     [
         ("env.action_bounds=foo", "env.action_bounds must be one of"),
         ("env.num_envs=0", "env.num_envs must be >= 1"),
-        ("task.curriculum.start_frames=9", "start_frames"),
+        ("task.stairs_curriculum.start_frames=9", "start_frames"),
     ],
 )
 def test_invalid_values_fail_when_instantiated(override, match):
-    overrides = [override] + (["task.curriculum.end_frames=1"] if "curriculum" in override else [])
+    overrides = [override] + (["task.stairs_curriculum.end_frames=1"] if "curriculum" in override else [])
     with pytest.raises(ValueError, match=match):
         make_config(overrides)
 
@@ -454,3 +455,22 @@ def test_configs_saved_with_the_old_height_goal_still_load():
     saved["reward"]["height_goal"] = 1.07
     cfg = config_from_dict(saved, "old run")
     assert cfg.reward.terms["height"].params == {"goal": 1.07}
+
+
+def test_configs_saved_with_the_old_names_still_load_and_resume():
+    """task.curriculum (now task.stairs_curriculum) and collector.backend direct / process (now
+    single / multiprocess): an old run's config reads as today's, so evaluate and resume accept it."""
+    from footsteps.config import upgrade_saved_config
+    from footsteps.evaluation.runs import config_from_dict
+    from footsteps.training.resume_check import check_resume_config, with_current_defaults
+
+    today = OmegaConf.to_container(OmegaConf.structured(make_config()))
+    saved = copy.deepcopy(today)
+    saved["task"]["curriculum"] = saved["task"].pop("stairs_curriculum")
+    saved["collector"]["backend"] = "direct"
+    assert upgrade_saved_config(saved) == today
+    check_resume_config(with_current_defaults(upgrade_saved_config(saved)), today, "old checkpoint")
+    cfg = config_from_dict(saved, "old run")
+    assert cfg.collector.backend == "single" and cfg.task.stairs_curriculum.max_height == 0.1
+    saved["collector"]["backend"] = "process"
+    assert upgrade_saved_config(saved)["collector"]["backend"] == "multiprocess"

@@ -574,8 +574,8 @@ def test_experiment_paper_is_the_thesis_env_task_and_reward(arch):
     ) == (0.3, 0.1, 0.4, 0.15, 20)
     assert (task.phase.swing_duration, task.phase.stance_duration, task.phase.shrink) == (0.75, 0.35, 0.1)
     assert (task.targets.radius, task.targets.dwell_time) == (0.2, 0.75)
-    assert (task.curriculum.start_frames, task.curriculum.end_frames) == (30e6, 80e6)
-    assert task.curriculum.max_height == 0.1
+    assert (task.stairs_curriculum.start_frames, task.stairs_curriculum.end_frames) == (30e6, 80e6)
+    assert task.stairs_curriculum.max_height == 0.1
     assert task.balance_assist.stiffness == 0.0 and task.balance_assist.damping == 0.0
     assert cfg.arch.action_map == "affine"
     assert (cfg.arch.action_offset, cfg.arch.action_scale) == ("zero", 1.0)

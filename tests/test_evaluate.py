@@ -335,8 +335,8 @@ def test_mode_config_sets_every_mode_probability():
         assert frames == 0 and cfg.env.num_envs == 3 and cfg.env.termination.max_steps == 7
     cfg, frames = mode_config(base, "stairs", num_envs=2)
     assert cfg.task.planner.mode_probs["forward"] == 1.0
-    assert frames > cfg.task.curriculum.end_frames
-    assert cfg.task.curriculum.height(frames) == cfg.task.curriculum.max_height
+    assert frames > cfg.task.stairs_curriculum.end_frames
+    assert cfg.task.stairs_curriculum.height(frames) == cfg.task.stairs_curriculum.max_height
     assert cfg.env.termination.max_steps == base.env.termination.max_steps
     assert base.task.planner.mode_probs["lateral"] == 0.3  # the run's config is not changed
 

@@ -3,5 +3,5 @@
 # is split evenly across the workers and must be a multiple of num_workers x env.num_envs.
 # MuJoCo threads per worker: (env.num_threads, or this process's cores when 0) // num_workers.
 name: multiprocess
-backend: process
+backend: multiprocess
 num_workers: 2

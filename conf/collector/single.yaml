@@ -1,4 +1,4 @@
 # One batched env in the training process.
 name: single
-backend: direct
+backend: single
 num_workers: 1

@@ -15,7 +15,7 @@ algo:
   hidden_sizes: [64, 64]
   critic_hidden_sizes: [64, 64]
 task:
-  curriculum:       # compressed so the stairs code runs too
+  stairs_curriculum: # compressed so the stairs code runs too
     start_frames: 512
     end_frames: 1536
 env:

@@ -17,7 +17,7 @@ phase:
 targets:
   radius: 0.2
   dwell_time: 0.75
-curriculum:           # thesis section 5.6
+stairs_curriculum:    # thesis section 5.6
   start_frames: 30000000
   end_frames: 80000000
   max_height: 0.1

@@ -110,7 +110,7 @@ class TaskConfig:
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     phase: PhaseConfig = field(default_factory=PhaseConfig)
     targets: TargetConfig = field(default_factory=TargetConfig)
-    curriculum: StairsCurriculum = field(default_factory=StairsCurriculum)
+    stairs_curriculum: StairsCurriculum = field(default_factory=StairsCurriculum)
     mode_curriculum: ModeCurriculum = field(default_factory=ModeCurriculum)
     balance_assist: BalanceAssist = field(default_factory=BalanceAssist)
 

@@ -117,7 +117,7 @@ class FootstepEnv(EnvBase):
     def _build_model(self) -> HumanoidModel:
         """The compiled model, with stair boxes tall enough for the highest plan the curriculum makes."""
         planner = self.task_cfg.planner
-        stair_top = planner.num_steps * self.task_cfg.curriculum.max_height + 0.3
+        stair_top = planner.num_steps * self.task_cfg.stairs_curriculum.max_height + 0.3
         return build_humanoid_model(
             physics_timestep=self.cfg.physics_timestep,
             control_timestep=self.cfg.control_timestep,

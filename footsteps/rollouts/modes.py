@@ -2,7 +2,7 @@
 
 The planner draws a mode per episode from task.planner.mode_probs; setting that mode's
 probability to 1 and every other to 0 forces it. Stairs are the forward mode once the stairs
-curriculum is complete: the env's curriculum_frames is set past task.curriculum.end_frames,
+curriculum is complete: the env's curriculum_frames is set past task.stairs_curriculum.end_frames,
 so every forward plan climbs or descends treads of the full height.
 """
 
@@ -52,8 +52,8 @@ def mode_config(cfg, mode: str, num_envs: int, max_steps: int | None = None):
         termination = dataclasses.replace(termination, max_steps=int(max_steps))
     cfg.env = dataclasses.replace(cfg.env, num_envs=int(num_envs), termination=termination)
     cfg.task.balance_assist = BalanceAssist()
-    curriculum = cfg.task.curriculum
+    curriculum = cfg.task.stairs_curriculum
     frames = int(curriculum.end_frames) + 1 if mode == "stairs" else 0
     if mode == "stairs" and curriculum.max_height <= 0:
-        raise ValueError("mode stairs needs task.curriculum.max_height > 0 in the run's config")
+        raise ValueError("mode stairs needs task.stairs_curriculum.max_height > 0 in the run's config")
     return cfg, frames

@@ -52,7 +52,7 @@ class EpisodeStarts:
         phase = self.clock.initial_phase(rng, 1, tuple(rand.initial_phase))[0]
         # Phase 0 starts the right swing, so the left foot holds footstep 0.
         first_foot = LEFT if phase < self.clock.period // 2 else RIGHT
-        stair_height = float(self.task.curriculum.sample_stair_height(rng, curriculum_frames))
+        stair_height = float(self.task.stairs_curriculum.sample_stair_height(rng, curriculum_frames))
         planner = self._stage_planners[self.task.mode_curriculum.stage_index(curriculum_frames)]
         plan = sample_plan(rng, planner, stair_height=stair_height, first_foot=first_foot)
         spawn_xy = rng.uniform(-rand.spawn_xy, rand.spawn_xy, size=2)

@@ -1,6 +1,6 @@
 """The `collector=` choices: where the frames of one run are collected.
 
-  single        one batched FootstepEnv in the training process (TorchRL `Collector`, direct).
+  single        one batched FootstepEnv in the training process (TorchRL `Collector`).
   multiprocess  `collector.num_workers` worker processes on this machine, each with its own
                 batched env of `env.num_envs` simulations (TorchRL `Collector(backend="process")`,
                 a `MultiSyncCollector`).
@@ -43,7 +43,7 @@ from footsteps.rollouts.env import make_env
 
 log = logging.getLogger(__name__)
 
-BACKENDS = ("direct", "process", "ray")
+BACKENDS = ("single", "multiprocess", "ray")  # as the collector= options are named
 
 
 def available_cores() -> int:
@@ -93,10 +93,10 @@ def validate(cfg: Config) -> None:
     c = cfg.collector
     if c.backend not in BACKENDS:
         raise ValueError(f"collector.backend must be one of {BACKENDS}, got {c.backend!r}")
-    if c.backend == "direct":
+    if c.backend == "single":
         if c.num_workers != 1:
             raise ValueError(
-                f"collector.backend=direct collects in the training process: num_workers must be 1 "
+                f"collector.backend=single collects in the training process: num_workers must be 1 "
                 f"(got {c.num_workers}); use collector=multiprocess or collector=ray for more"
             )
         return
@@ -125,7 +125,7 @@ def make_collector(cfg: Config, env, actor, total_frames: int):
     Args:
         cfg: the run's Config; collector.backend / num_workers / sync / ray_address,
             algo.frames_per_batch, env.num_envs / num_threads, seed and device are read.
-        env: the trainer's TransformedEnv (footsteps.rollouts.env.make_env). backend=direct
+        env: the trainer's TransformedEnv (footsteps.rollouts.env.make_env). backend=single
             collects from it; process / ray only read its base env's curriculum_frames and build
             worker envs of their own (EnvFactory: seed worker_seed(cfg.seed, w, start_frames),
             MuJoCo threads (env.num_threads or this process's cores) // num_workers).
@@ -137,12 +137,12 @@ def make_collector(cfg: Config, env, actor, total_frames: int):
     Returns:
         An iterable of batches of algo.frames_per_batch frames, each a TensorDict laid out
         [envs, time] (all workers' envs side by side on the first dimension), with
-        update_policy_weights_() and shutdown(): a torchrl Collector for direct and process
+        update_policy_weights_() and shutdown(): a torchrl Collector for single and multiprocess
         (process: a MultiSyncCollector over shared-memory buffers, results concatenated on
         dim 0), or make_ray_collector's WorkerStack for ray.
 
     Raises:
-        ValueError: collector.backend is not direct / process / ray; backend=direct with
+        ValueError: collector.backend is not single / multiprocess / ray; backend=single with
             num_workers != 1; num_workers < 1; sync=false; algo.frames_per_batch not a multiple
             of num_workers x env.num_envs (process / ray).
         ImportError: backend=ray without Ray installed.
@@ -154,7 +154,7 @@ def make_collector(cfg: Config, env, actor, total_frames: int):
         "total_frames": total_frames,
         "device": cfg.device,
     }
-    if backend == "direct":
+    if backend == "single":
         # The policy is stateless: no policy-side transforms for the collector to register.
         return Collector(env, actor, auto_register_policy_transforms=False, **common)
 
@@ -169,7 +169,7 @@ def make_collector(cfg: Config, env, actor, total_frames: int):
         cfg.env.num_envs,
         cfg.algo.frames_per_batch // workers,
     )
-    if backend == "process":
+    if backend == "multiprocess":
         return Collector(
             factories,
             actor,
