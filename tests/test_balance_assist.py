@@ -11,8 +11,9 @@ import torch
 
 from footsteps.envs.config import EnvConfig, TaskConfig
 from footsteps.envs.factory import make_env
-from footsteps.task.balance_assist import AssistLevel, BalanceAssist, assist_force
+from footsteps.task.balance_assist import BalanceAssist, assist_force
 from footsteps.task.planner import PlannerConfig
+from footsteps.training.assist_level import AssistLevel
 from footsteps.training.episode_stats import EpisodeCounts
 
 ROOT = Path(__file__).resolve().parents[1]

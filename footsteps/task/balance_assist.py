@@ -50,7 +50,7 @@ class BalanceAssist:
 
     def scale(self, frames: float, level: float = 1.0) -> float:
         """The assist's strength in [0, 1] after `frames` collected frames; `level` is the
-        success schedule's current scale (AssistLevel.value)."""
+        success schedule's current scale (footsteps.training.assist_level.AssistLevel.value)."""
         if not self.enabled or frames >= self.end_frames:
             return 0.0
         if self.schedule == "success":
@@ -61,37 +61,6 @@ class BalanceAssist:
 
 
 SCHEDULES = ("frames", "success")
-
-
-class AssistLevel:
-    """The success schedule's scale, kept by the trainer (and in its checkpoints): lowered by
-    `step` once the episodes at the current scale reach `success_length` on average.
-
-    `observe(counts, frames)` takes each update's episode counts
-    (footsteps.training.episode_stats.EpisodeCounts) and returns the new value.
-    """
-
-    def __init__(self, assist: BalanceAssist, value: float = 1.0):
-        self.assist, self.value = assist, float(value)
-        # The latest updates' counts at this scale, as few as hold min_episodes ended episodes:
-        # a trailing mean, so a bad start at a new scale is forgotten once the policy adapts.
-        # (Not checkpointed: a resumed run gathers its evidence again.)
-        self._recent: list = []
-
-    def observe(self, counts, frames: float, max_steps: int) -> float:
-        assist = self.assist
-        if assist.schedule != "success" or not assist.enabled or frames < assist.hold_frames:
-            return self.value
-        self._recent.append(counts)
-        while len(self._recent) > 1 and sum(c.ended for c in self._recent[1:]) >= assist.min_episodes:
-            self._recent.pop(0)
-        merged = self._recent[0]
-        for later in self._recent[1:]:
-            merged = merged.merge(later)
-        if merged.ended >= assist.min_episodes and merged.summary(max_steps)["episode_length"] >= assist.success_length:
-            self.value = max(0.0, round(self.value - assist.step, 9))
-            self._recent = []
-        return self.value
 
 
 def assist_force(com, feet, velocity, stiffness: float, damping: float):

@@ -32,7 +32,7 @@ from footsteps.config_checks import check_config
 from footsteps.learners import make_learner
 from footsteps.rollouts.env import make_env
 from footsteps.run_folder import claim_run_folder, config_file
-from footsteps.task.balance_assist import AssistLevel
+from footsteps.training.assist_level import AssistLevel
 from footsteps.training.collectors import make_collector
 from footsteps.training.episode_stats import EpisodeCounts
 from footsteps.training.metrics_logger import MetricsLogger

@@ -33,7 +33,7 @@ from footsteps.learners.normalization import ObservationNorm
 
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
 CRITIC_TYPES = ("mlp", "layernorm", "simba", "batchrenorm")
-MIN_SCALE = 1e-4  # NormalParamExtractor's lower bound on the pre-tanh std
+MIN_SCALE = 1e-4  # NormalParamExtractor's scale_lb; the biased softplus's own floor (0.01) sits above it
 
 
 def activation_class(name: str) -> type[nn.Module]:
