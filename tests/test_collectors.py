@@ -147,8 +147,8 @@ def test_training_loop_with_workers(collector, tmp_path, monkeypatch):
         assert data.numel() == FRAMES_PER_BATCH
         obs = data.select("observation").clone()
         with torch.no_grad():
-            current = trainer.policy.module[0](obs.clone())["loc"]
-            initial = initial_policy.module[0](obs.clone())["loc"]
+            current = trainer.policy(obs.clone())["loc"]  # the mean; the sample beside it is unused
+            initial = initial_policy(obs.clone())["loc"]
         # Collected by the trainer's policy as it is now (weights and normalization buffers).
         torch.testing.assert_close(data["loc"], current, rtol=1e-5, atol=1e-5)
         seen.append(not torch.allclose(data["loc"], initial, rtol=1e-4, atol=1e-4))

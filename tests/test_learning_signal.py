@@ -334,6 +334,6 @@ def test_policy_starts_at_the_action_offset_with_orthogonal_init():
         torch.manual_seed(0)
         actor, critic, _ = make_models(300, spec, [256, 256], "tanh", 0.15, ortho_init=ortho)
         with torch.no_grad():
-            means[ortho] = actor.module[0](obs.clone())["loc"].abs().mean().item()
+            means[ortho] = actor(obs.clone())["loc"].abs().mean().item()
     assert means[True] < 0.02
     assert means[False] > 0.1
