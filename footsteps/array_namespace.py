@@ -1,7 +1,8 @@
 """numpy or torch for one computation: the task maths runs on whatever the caller holds.
 
-The env calls the task and observation functions with torch tensors on its device every control
-step; episode starts, analysis code and tests call the same functions with numpy arrays. Each
+The env calls the task and observation functions on its physics' own arrays every control step
+(MuJoCo: numpy on the host; MuJoCo Warp: torch tensors on its device); episode starts, analysis
+code and tests call the same functions with numpy arrays. Each
 function picks its namespace from its inputs, so there is one formula for both, numpy in gives
 numpy out, and a tensor stays on its device. torch is looked up, not imported: the task code
 runs without it.

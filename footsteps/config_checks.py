@@ -9,7 +9,7 @@ than a run that crashes after its first update or trains doing nothing.
 
 The dataclasses' own `__post_init__` checks (footsteps.envs.config, footsteps.task.*) run the
 same section checks (`env_problems`, `planner_problems`, ...: footsteps.section_checks, on the
-ground floor, so the task and env layers import nothing above them), so a config built without
+floor 1, so the task and env layers import nothing above them), so a config built without
 Hydra is held to the same rules, with the same messages.
 """
 

@@ -1,4 +1,4 @@
-"""The checks of each config section, on the ground floor: they import nothing of footsteps.
+"""The checks of each config section, on floor 1 of the layers (pyproject.toml): they import nothing of footsteps.
 
 footsteps.config_checks runs them over a whole composed config (with every other check); the
 section dataclasses' own `__post_init__`s (footsteps.envs.config, footsteps.task.*) run them on

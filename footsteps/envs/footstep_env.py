@@ -256,7 +256,8 @@ class FootstepEnv(EnvBase):
         """The one way in for training progress: the frames collected so far (the stairs
         curriculum, self-collision onset and every frame-scheduled setting read it) and the
         balance assist's success-schedule level. The trainer calls it at batch boundaries, the
-        evaluation and the videos once (past every curriculum, no assist)."""
+        evaluation and the videos once (footsteps.rollouts.modes.mode_config: past the stairs
+        curriculum for mode stairs, else at frame 0)."""
         if frames is not None:
             self.curriculum_frames = int(frames)
         if assist_level is not None:
