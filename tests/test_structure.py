@@ -108,7 +108,7 @@ def test_nothing_outside_the_env_reads_its_internals():
     """Evaluation, training and the transforms read the env's outputs (the published task state,
     footsteps.envs.task_state) and its public API, never its physics, task or reward objects."""
     internals = re.compile(
-        r"\b(?:base|env|base_env)\.(?:physics|episode|hm|rewards|reward_cfg|stand|clock|starts|cfg|task"
+        r"\b(?:base|env|base_env)\.(?:physics|episode|hm|rewards|reward_cfg|stand|clock|starts|cfg|task|task_cfg"
         r"|_\w+)\b"
     )
     offenders = [

@@ -89,7 +89,7 @@ def make_env(cfg: Config, seed: int | None = None, env_cfg=None) -> TransformedE
     )
     # The return, and each (unweighted) reward term summed over the episode so far: read where
     # an episode ends, they are train/episode_reward and train/episode_reward_terms/<name>.
-    terms = list(env.base_env.rewards.names)
+    terms = list(env.base_env.full_reward_spec["reward_terms"].keys())  # the env publishes every term
     env.append_transform(
         RewardSum(
             in_keys=["reward", *(("reward_terms", name) for name in terms)],
