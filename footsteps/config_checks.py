@@ -300,6 +300,7 @@ def config_problems(cfg: Any, fps: float | None = None) -> list[str]:
     problems += _section_problems(look, bad_keys, earlier=problems)
     problems += _ramp_problems(look.get("reward.terms"))
     problems += _cross_field_problems(look, algo_name)
+    problems += _collector_problems(look)
     problems += _action_option_problems(look.get)
     return problems
 
@@ -500,8 +501,41 @@ def _cross_field_problems(look: _Lookup, algo_name: Any) -> list[str]:
     return problems
 
 
+def _collector_problems(look: _Lookup) -> list[str]:
+    """What the collector builds with (footsteps.training.collectors.validate): one worker in
+    process, synchronous workers, and a batch that splits into whole steps of every worker's env."""
+    if look.missing("collector.backend") or look.missing("collector.num_workers"):
+        return []
+    backend, workers = look.get("collector.backend"), look.get("collector.num_workers")
+    if backend not in COLLECTOR_BACKENDS:
+        return []  # _run_option_problems names it
+    if backend == "single":
+        if _finite(workers) and workers != 1:
+            return [
+                f"collector.backend=single collects in the training process: collector.num_workers "
+                f"must be 1 (got {workers!r}); use collector=multiprocess or collector=ray for more"
+            ]
+        return []
+    problems = []
+    if look.get("collector.sync", True) is False:
+        problems.append(
+            f"collector.sync=false (asynchronous collection) is not supported by collector.backend={backend}: "
+            "every batch must come from the current policy; set collector.sync=true"
+        )
+    fpb, envs = look.get("algo.frames_per_batch"), look.get("env.num_envs")
+    sizes_ok = all(_POSITIVE_INT[0](v) for v in (workers, fpb, envs))
+    if sizes_ok and workers > 1 and fpb % (workers * envs):
+        problems.append(
+            f"algo.frames_per_batch={fpb} must be a multiple of collector.num_workers x "
+            f"env.num_envs ({workers} x {envs} = {workers * envs}) so every worker collects "
+            "whole steps of its batched env"
+        )
+    return problems
+
+
 def _action_option_problems(get: Callable[..., Any]) -> list[str]:
-    """arch.action_map, and reward terms on the policy's mean action (issue 18 items 3, 4)."""
+    """arch.action_map, reward terms on the policy's mean action (issue 18 items 3, 4), and the
+    action box and map of the arch (_decoder_arch_problems)."""
     from footsteps.envs.transforms import ACTION_MAPS
 
     problems = []
@@ -512,10 +546,37 @@ def _action_option_problems(get: Callable[..., Any]) -> list[str]:
         mean = dict(_get(term, "params", None) or {}).get("mean_action", False)
         if mean not in (True, False):
             problems.append(f"reward.terms.{name}.params.mean_action={mean!r} must be true or false")
-        elif mean and get("decoder.name") is not None:
+        elif mean and _get(term, "weight", 0.0) != 0 and get("decoder.name") is not None:
+            # as footsteps.envs.factory.uses_mean_action: only a weighted term reads the mean
             problems.append(
                 f"reward.terms.{name}.params.mean_action=true needs arch=simple: a "
-                "decoder arch's mean action is a latent, not joint targets"
+                "decoder arch's mean action is a latent, not joint targets; set "
+                f"reward.terms.{name}.params.mean_action=false"
+            )
+    return problems + _decoder_arch_problems(get)
+
+
+def _decoder_arch_problems(get: Callable[..., Any]) -> list[str]:
+    """The env's action box against arch.action_bound (footsteps.learners.action_space), and the
+    joint-target map a decoder arch leaves alone (footsteps.envs.factory.make_env)."""
+    decoder = get("decoder.name", _ABSENT)
+    if decoder is _ABSENT:
+        return []
+    problems = []
+    bound, latent = get("arch.action_bound"), get("decoder.max_latent")
+    box = 1.0 if decoder is None else latent  # FootstepEnv's [-1, 1]; LowLevelDecoder's latent box
+    if _POSITIVE[0](bound) and _POSITIVE[0](box) and abs(bound - box) > 1e-6:
+        where = "arch=simple: joint targets in [-1, 1]" if decoder is None else f"decoder.max_latent={latent!r}"
+        fix = "set arch.action_bound=1.0" if decoder is None else "set decoder.max_latent and arch.action_bound alike"
+        problems.append(f"arch.action_bound={bound!r} but the env's action box is +-{box:g} ({where}); {fix}")
+    if decoder is None:
+        return problems
+    for key, identity in (("arch.action_offset", "zero"), ("arch.action_scale", 1.0), ("arch.action_map", "affine")):
+        value = get(key, identity)
+        if value != identity and (isinstance(value, str) or _finite(value)):
+            problems.append(
+                f"{key}={value!r} applies to joint-target actions (arch=simple); a decoder arch "
+                f"(decoder.name={decoder}) outputs latents: set {key}={identity}"
             )
     return problems
 
@@ -538,6 +599,18 @@ def _sac_problems(get: Callable[..., Any]) -> list[str]:
         problems.append(
             f"algo.variant=crossq needs algo.critic_type=batchrenorm (got {critic!r}): CrossQ has "
             "no target critics and relies on batch renormalization"
+        )
+    if critic == "batchrenorm" and variant in SAC_VARIANTS and variant != "crossq":
+        problems.append(
+            f"algo.critic_type=batchrenorm needs algo.variant=crossq (got {variant!r}): target critics "
+            "would average the batch-renorm running statistics; with variant=sac use critic_type=mlp, "
+            "layernorm or simba"
+        )
+    mirror = get("algo.mirror_coef")
+    if _finite(mirror) and mirror > 0:
+        problems.append(
+            f"algo.mirror_coef={mirror!r}: the mirror-symmetry loss is not implemented for algo=sac; "
+            "set algo.mirror_coef=0 (it is supported by algo=ppo)"
         )
     batch, buffer = get("algo.batch_size"), get("algo.buffer_size")
     if _POSITIVE_INT[0](batch) and _POSITIVE_INT[0](buffer) and buffer < batch:

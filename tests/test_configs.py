@@ -336,6 +336,66 @@ def test_arch_bound_must_match_the_env(tmp_path, decoder_checkpoints):
         _run(cfg, tmp_path)
 
 
+# The rules the builders check too (collectors.validate, checked_action_spec, factory.make_env,
+# the SAC learner's check_settings): config_problems reports each before anything is built.
+BUILDER_RULES = [
+    (["collector.num_workers=2"], "collector.num_workers", "must be 1"),
+    (["collector=multiprocess", "collector.num_workers=0"], "collector.num_workers=0", "integer >= 1"),
+    (["collector=multiprocess", "collector.sync=false"], "collector.sync=false", "set collector.sync=true"),
+    (["collector=ray", "collector.num_workers=3"], "algo.frames_per_batch", "collector.num_workers x env.num_envs"),
+    (["arch.action_bound=2.0"], "arch.action_bound=2.0", "set arch.action_bound=1.0"),
+    (["arch=locomotion", "decoder.max_latent=2.0"], "arch.action_bound=3.0", "decoder.max_latent=2.0"),
+    (["arch=locomotion", "arch.action_offset=stand"], "arch.action_offset='stand'", "set arch.action_offset=zero"),
+    (["arch=general", "arch.action_scale=0.5"], "arch.action_scale=0.5", "set arch.action_scale=1.0"),
+    (["arch=locomotion", "arch.action_map=asymmetric"], "arch.action_map='asymmetric'", "outputs latents"),
+    (
+        ["arch=locomotion", "+reward.terms.action.params.mean_action=true"],
+        "reward.terms.action.params.mean_action=true",
+        "mean_action=false",
+    ),
+    (
+        ["experiment=smoke_sac", "algo.critic_type=batchrenorm"],
+        "algo.critic_type=batchrenorm",
+        "needs algo.variant=crossq",
+    ),
+    (["experiment=smoke_sac", "algo.mirror_coef=0.5"], "algo.mirror_coef=0.5", "not implemented for algo=sac"),
+]
+
+
+@pytest.mark.parametrize("overrides,key,text", BUILDER_RULES, ids=[" ".join(r[0]) for r in BUILDER_RULES])
+def test_builder_rules_are_config_problems(overrides, key, text):
+    from footsteps.config_checks import ConfigError, check_config, config_problems
+
+    sac = overrides[0] == "experiment=smoke_sac"  # algo=sac's smoke sizes
+    cfg = make_config(overrides if sac else ["experiment=smoke", *overrides])
+    found = [p for p in config_problems(cfg) if key in p and text in p]
+    assert found, config_problems(cfg)
+    with pytest.raises(ConfigError) as err:
+        check_config(cfg)
+    assert key in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        [],
+        ["experiment=smoke"],
+        ["experiment=smoke_sac"],
+        ["experiment=smoke_sac", "algo.variant=crossq", "algo.critic_type=batchrenorm"],
+        ["experiment=smoke", "collector=multiprocess"],
+        ["experiment=smoke", "collector=ray", "collector.num_workers=4"],
+        ["experiment=smoke", "arch=locomotion"],
+        ["experiment=smoke", "arch=general", "decoder.max_latent=2.0", "arch.action_bound=2.0"],
+        ["arch=locomotion", "reward.terms.action.weight=0", "+reward.terms.action.params.mean_action=true"],
+    ],
+    ids=lambda v: " ".join(v) or "default",
+)
+def test_default_configs_have_no_problems(overrides):
+    from footsteps.config_checks import config_problems
+
+    assert config_problems(make_config(overrides)) == []
+
+
 # -- every value is written once ------------------------------------------------------------------
 
 
