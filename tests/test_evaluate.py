@@ -73,8 +73,8 @@ def test_every_metric_present_and_finite(evaluated, arch):
     saved = json.loads((out / "metrics.json").read_text())
     assert saved["arch"] == arch
     assert list(saved["modes"]) == ARCH_MODES[arch]
-    terms = [f"reward_terms/{name}" for name in saved["reward_weights"]]
-    assert len(terms) == 8
+    terms = [f"{kind}/{name}" for name in saved["reward_weights"] for kind in ("reward_terms", "episode_reward_terms")]
+    assert len(terms) == 16
     for mode, values in saved["modes"].items():
         for name in [*METRICS, *terms]:
             assert name in values, f"{mode}: {name} missing"
@@ -319,6 +319,7 @@ def test_mode_metrics_on_constructed_episodes():
     assert m["reward"] == pytest.approx((6 * 0.5 + 4 * 1.0) / 10)  # per step over all steps
     assert m["episode_reward"] == pytest.approx((3.0 + 4.0) / 2)
     assert m["reward_terms/step"] == pytest.approx((6 * 0.2 + 4) / 10)
+    assert m["episode_reward_terms/step"] == pytest.approx((6 * 0.2 + 4) / 2)  # per episode, then averaged
     no_touchdown = make_trace(foot_contact=np.ones((6, 2), dtype=bool))
     assert mode_metrics([no_touchdown])["touchdown_distance"] is None
 

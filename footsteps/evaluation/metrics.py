@@ -69,6 +69,7 @@ def episode_metrics(trace: EpisodeTrace) -> dict[str, float]:
     }
     for name, values in trace.reward_terms.items():
         row[f"reward_terms/{name}"] = float(values.mean()) if len(values) else 0.0
+        row[f"episode_reward_terms/{name}"] = float(values.sum())  # unweighted, as in training
     return row
 
 
@@ -98,6 +99,7 @@ def mode_metrics(traces: list[EpisodeTrace]) -> dict[str, float | None]:
     }
     for name in traces[0].reward_terms:
         out[f"reward_terms/{name}"] = float(np.concatenate([t.reward_terms[name] for t in traces]).mean())
+        out[f"episode_reward_terms/{name}"] = mean(f"episode_reward_terms/{name}")
     return out
 
 

@@ -313,7 +313,7 @@ def _metrics_section(out: Path, paths: dict, mode_rows: list[dict]) -> str:
         '<p class="note">Deterministic policy (the Gaussian mean). plan_fraction: footsteps '
         "reached / plan length; touchdown_distance [m]: foot to the nearer of targets T1, T2 at "
         "contact onset (n/a: no touchdowns); fall_rate: terminated episodes; "
-        "reward_terms/*: unweighted per-step means.</p>"
+        "reward_terms/*: unweighted per-step means; episode_reward_terms/*: their sums per episode.</p>"
         + report.table(mode_rows, metric_cols, left=("mode",))
         + report.figure(paths["mode_success"], out, "Plan completed and fall rate per mode.")
         + report.figure(paths["footstep_paths"], out, "Top view of the first episode of each mode.")
