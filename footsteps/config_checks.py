@@ -606,11 +606,14 @@ def _sac_problems(get: Callable[..., Any]) -> list[str]:
             "would average the batch-renorm running statistics; with variant=sac use critic_type=mlp, "
             "layernorm or simba"
         )
-    mirror = get("algo.mirror_coef")
-    if _finite(mirror) and mirror > 0:
+    mirror, decoder = get("algo.mirror_coef"), get("decoder.name")
+    if _finite(mirror) and mirror > 0 and decoder is not None:
+        # as footsteps.learners.sac.learner.sac_mirror_loss
         problems.append(
-            f"algo.mirror_coef={mirror!r}: the mirror-symmetry loss is not implemented for algo=sac; "
-            "set algo.mirror_coef=0 (it is supported by algo=ppo)"
+            f"algo.mirror_coef={mirror!r} with a decoder arch (decoder.name={decoder}): algo=sac's "
+            "mirror loss needs arch=simple (the replay buffer does not store the decoder's "
+            "proprioception that a latent's mirror loss decodes with); use arch=simple or algo=ppo, "
+            "or set algo.mirror_coef=0"
         )
     batch, buffer = get("algo.batch_size"), get("algo.buffer_size")
     if _POSITIVE_INT[0](batch) and _POSITIVE_INT[0](buffer) and buffer < batch:

@@ -358,7 +358,11 @@ BUILDER_RULES = [
         "algo.critic_type=batchrenorm",
         "needs algo.variant=crossq",
     ),
-    (["experiment=smoke_sac", "algo.mirror_coef=0.5"], "algo.mirror_coef=0.5", "not implemented for algo=sac"),
+    (
+        ["experiment=smoke_sac", "arch=locomotion", "algo.mirror_coef=0.5"],
+        "algo.mirror_coef=0.5",
+        "mirror loss needs arch=simple",
+    ),
 ]
 
 

@@ -19,7 +19,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.data import Bounded, Composite, Unbounded
-from torchrl.envs import EnvBase, StepCounter, TransformedEnv
+from torchrl.envs import Compose, EnvBase, StepCounter, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from footsteps.checkpoint import CheckpointError
@@ -420,6 +420,99 @@ def test_sac_improves_the_return_of_a_small_task():
     assert after > -0.4, (before, after)
 
 
+# -- the mirror-symmetry loss (algo.mirror_coef) ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def humanoid_maps():
+    from footsteps.learners.mirror import MirrorMaps
+    from footsteps.sim.model import build_humanoid_model
+
+    return MirrorMaps(build_humanoid_model(num_step_boxes=0))
+
+
+def humanoid_shaped(maps, *overrides, seed=0):
+    """A learner over the humanoid's observation and action widths (specs only: the gradient
+    steps are fed batches by hand), its config and that observation width."""
+    from types import SimpleNamespace
+
+    cfg = sac_config(*overrides)
+    width = len(maps.observation(cfg.env.observation_keys))
+    env = SimpleNamespace(
+        observation_spec=Composite(observation=Unbounded(shape=(width,))),
+        action_spec=Bounded(-1.0, 1.0, shape=(56,)),
+        transform=Compose(),
+    )
+    torch.manual_seed(seed)
+    return make_learner(cfg, env), cfg, width
+
+
+def test_the_mirror_term_reaches_the_actor_only_in_the_actor_step(humanoid_maps):
+    (plain, _, width), (mirrored, _, _) = (
+        humanoid_shaped(humanoid_maps, f"algo.mirror_coef={c}", "algo.policy_delay=2") for c in (0.0, 0.5)
+    )
+    assert plain.mirror_loss is None and mirrored.mirror_loss is not None
+    batch = random_batch(32, obs=width, act=56)
+    # The mirror term's actor gradient at the starting weights, by autograd.
+    expected = torch.autograd.grad(0.5 * mirrored.mirror_loss(batch), mirrored.actor_params)
+    outs = []
+    for learner in (plain, mirrored):
+        torch.manual_seed(1)  # the same sampled actions in both
+        outs.append([learner.gradient_step(batch.clone()) for _ in range(2)])  # critic only, then actor
+    assert "mirror" not in outs[0][0] and "mirror" not in outs[1][0]  # no actor step: no mirror term
+    assert "mirror" not in outs[0][1] and float(outs[1][1]["mirror"]) > 0
+    assert float(outs[1][1]["actor"]) == pytest.approx(float(outs[0][1]["actor"]), rel=1e-5)
+    for got, want in zip(critic_params(mirrored).values(), critic_params(plain).values()):
+        assert torch.allclose(got, want, atol=1e-6)  # the critics are untouched by it
+    # The actor's gradient is the plain one plus mirror_coef x the mirror loss's.
+    for p_mirror, p_plain, extra in zip(mirrored.actor_params, plain.actor_params, expected):
+        assert torch.allclose(p_mirror.grad - p_plain.grad, extra, atol=1e-5, rtol=1e-3)
+    assert any(not torch.equal(a, b) for a, b in zip(mirrored.actor_params, plain.actor_params))
+    metrics = mirrored.update(random_batch(32, obs=width, act=56, seed=2), False)  # 32 steps, 16 actor
+    assert metrics["loss/mirror"] > 0 and "loss/mirror" not in plain.update(batch, False)
+
+
+def test_the_sac_mirror_loss_is_that_of_the_deterministic_policy(humanoid_maps):
+    learner, cfg, width = humanoid_shaped(humanoid_maps, "algo.mirror_coef=0.5")
+    g = torch.Generator().manual_seed(3)
+    learner.obs_norm.update(3 * torch.randn(256, width, generator=g) + 1)  # a normalization that matters
+    obs = 3 * torch.randn(16, width, generator=g) + 1  # raw, as the replay buffer holds them
+    batch = TensorDict({"observation": obs}, batch_size=[16])
+    obs_map, action_map = humanoid_maps.observation(cfg.env.observation_keys), humanoid_maps.action
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        action = learner.actor(batch.clone())["action"]
+        mirrored = learner.actor(TensorDict({"observation": obs_map(obs)}, batch_size=[16]))["action"]
+        assert torch.allclose(learner.mirror_loss.policy_mean(obs), action, atol=1e-6)
+        expected = (mirrored - action_map(action)).square().mean()
+        assert float(learner.mirror_loss(batch)) == pytest.approx(float(expected), rel=1e-5)
+    # It is 0 for a policy mirror-equivariant by construction: a constant action that is its own
+    # mirror, the midpoint (x + A x) / 2 of the affine involution A (the MLP's last bias as loc).
+    x = torch.linspace(-0.5, 0.5, 56)
+    fixed = (x + action_map(x)) / 2
+    assert torch.allclose(action_map(fixed), fixed, atol=1e-6) and fixed.abs().max() < 0.9
+    net = learner.actor.module[0].module[1]  # the MLP
+    with torch.no_grad():
+        for p in net.parameters():
+            p.zero_()
+        net[-1].bias[:56] = torch.atanh(fixed)  # the box is [-1, 1]: action = tanh(loc)
+    assert float(learner.mirror_loss(batch).detach()) < 1e-10
+
+
+def test_the_sac_mirror_loss_refuses_a_decoder_arch(tmp_path, humanoid_maps):
+    from types import SimpleNamespace
+
+    from footsteps.decoders import LowLevelDecoder
+    from footsteps.decoders.testing import write_mocapact_checkpoint
+    from footsteps.learners.sac.learner import sac_mirror_loss
+
+    path, _ = write_mocapact_checkpoint(tmp_path / "m.ckpt", embed_size=4)
+    decoder = LowLevelDecoder.from_checkpoint(path, max_latent=3.0)
+    learner, cfg, _ = humanoid_shaped(humanoid_maps, "algo.mirror_coef=0.5")
+    spec = Bounded(-3.0, 3.0, shape=(4,))
+    with pytest.raises(ValueError, match="mirror loss needs arch=simple"):
+        sac_mirror_loss(cfg, SimpleNamespace(transform=decoder), learner.actor, spec)
+
+
 # -- settings -----------------------------------------------------------------------------------------
 
 
@@ -427,7 +520,6 @@ def test_sac_improves_the_return_of_a_small_task():
     "overrides,match",
     [
         (["algo.critic_type=batchrenorm"], "needs algo.variant=crossq"),
-        (["algo.mirror_coef=0.5"], "mirror-symmetry loss is not implemented for algo=sac"),
         (["algo.variant=td3"], "algo.variant must be one of"),
         (["algo.critic_type=simba", "algo.critic_hidden_sizes=[64,32]"], "residual blocks of one width"),
         (["algo.target_entropy=lots"], "'auto' or a number"),

@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 import torch
 
-from footsteps.sim.model import HumanoidModel
+from footsteps.sim.model import HumanoidModel, build_humanoid_model
 
 WORLD_MIRROR = np.diag([1.0, -1.0, 1.0])  # the world's x-z plane: y -> -y
 
@@ -307,3 +307,38 @@ class MirrorLoss:
         reference = decoder.obs_mean
         z = latent.clamp(-self.decoder.max_latent, self.decoder.max_latent)
         return decoder(proprio.to(reference), z.to(reference))
+
+
+def make_mirror_loss(cfg, env, policy_mean) -> MirrorLoss | None:
+    """The symmetry loss of algo.mirror_coef > 0 over `policy_mean`, else None (PPO and SAC).
+
+    The mirror maps come from a walker-only model (build_humanoid_model(num_step_boxes=0)).
+
+    Args:
+        cfg: the run's Config; algo.mirror_coef (<= 0: no loss) and env.observation_keys (the
+            order of the concatenated observation) are read.
+        env: the TransformedEnv; a LowLevelDecoder among its transforms makes the loss compare
+            decoded joint targets instead of actions.
+        policy_mean: a callable observation [..., obs_dim] -> the policy's mean (deterministic)
+            action [..., action_dim], differentiable in the policy's parameters (PPO:
+            PPOModels.head.net; SAC: the tanh of the actor's loc, scaled to the action box); a
+            latent for the decoder archs.
+
+    Returns:
+        A MirrorLoss, called on a batch with "observation" (raw or normalized, as policy_mean
+        reads it; and "decoder_proprio" with a decoder) to give the scalar MSE between the mean
+        on mirrored observations and the mirrored mean (of the decoded targets with a decoder);
+        None when algo.mirror_coef <= 0. The weight mirror_coef is not applied here.
+
+    Raises:
+        KeyError: an env.observation_keys entry (or a decoder observation) has no mirror map.
+    """
+    if cfg.algo.mirror_coef <= 0:
+        return None
+    from footsteps.decoders import LowLevelDecoder
+
+    transforms = getattr(env.transform, "transforms", [env.transform])
+    decoder = next((t for t in transforms if isinstance(t, LowLevelDecoder)), None)
+    # The maps come from the walker alone: a model of its own, without the task's boxes.
+    maps = MirrorMaps(build_humanoid_model(num_step_boxes=0))
+    return MirrorLoss(maps, cfg.env.observation_keys, policy_mean, decoder)

@@ -1,5 +1,6 @@
-"""PPO (thesis Table 7.1): models.py (Gaussian actor, critic), builders.py (models, loss, mirror
-loss from the config), learner.py (the update behind footsteps.learners.base.Learner)."""
+"""PPO (thesis Table 7.1): models.py (Gaussian actor, critic), builders.py (models, loss from the
+config; the mirror loss is footsteps.learners.mirror.make_mirror_loss), learner.py (the update
+behind footsteps.learners.base.Learner)."""
 
 from __future__ import annotations
 

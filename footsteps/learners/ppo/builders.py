@@ -1,4 +1,5 @@
-"""PPO's builders over the run's config (as in TorchRL's sota PPO): models, loss, mirror loss."""
+"""PPO's builders over the run's config (as in TorchRL's sota PPO): models and loss (the mirror
+loss, shared with SAC, is footsteps.learners.mirror.make_mirror_loss)."""
 
 from __future__ import annotations
 
@@ -74,38 +75,3 @@ def make_loss(cfg, actor, critic):
         normalize_advantage=True,
     )
     return loss, advantage, ReturnNormalizer(algo.gamma, enabled=algo.normalize_rewards)
-
-
-def make_mirror_loss(cfg, env, policy_mean):
-    """The symmetry loss of algo.mirror_coef > 0 (footsteps.learners.mirror) over `policy_mean`, else None.
-
-    The mirror maps come from a walker-only model (build_humanoid_model(num_step_boxes=0)).
-
-    Args:
-        cfg: the run's Config; algo.mirror_coef (<= 0: no loss) and env.observation_keys (the
-            order of the concatenated observation) are read.
-        env: the TransformedEnv; a LowLevelDecoder among its transforms makes the loss compare
-            decoded joint targets instead of actions.
-        policy_mean: a module observation [..., obs_dim] -> mean action [..., action_dim]
-            (PPOModels.head.net; a latent for the decoder archs).
-
-    Returns:
-        A MirrorLoss, called on a batch with "observation" (and "decoder_proprio" with a
-        decoder) to give the scalar MSE between the mean on mirrored observations and the
-        mirrored mean (of the decoded targets with a decoder); None when algo.mirror_coef <= 0.
-        The weight mirror_coef is not applied here.
-
-    Raises:
-        KeyError: an env.observation_keys entry (or a decoder observation) has no mirror map.
-    """
-    if cfg.algo.mirror_coef <= 0:
-        return None
-    from footsteps.decoders import LowLevelDecoder
-    from footsteps.learners.mirror import MirrorLoss, MirrorMaps
-    from footsteps.sim.model import build_humanoid_model
-
-    transforms = getattr(env.transform, "transforms", [env.transform])
-    decoder = next((t for t in transforms if isinstance(t, LowLevelDecoder)), None)
-    # The maps come from the walker alone: a model of its own, without the task's boxes.
-    maps = MirrorMaps(build_humanoid_model(num_step_boxes=0))
-    return MirrorLoss(maps, cfg.env.observation_keys, policy_mean, decoder)

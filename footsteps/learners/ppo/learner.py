@@ -8,7 +8,8 @@ import torch
 from tensordict import TensorDictBase
 
 from footsteps.learners.base import Learner
-from footsteps.learners.ppo.builders import make_loss, make_mirror_loss, make_models
+from footsteps.learners.mirror import make_mirror_loss
+from footsteps.learners.ppo.builders import make_loss, make_models
 from footsteps.learners.ppo.kl import gaussian_kl
 from footsteps.learners.ppo.update_stats import gaussian_entropy, value_stats
 

@@ -14,8 +14,9 @@ def make_learner(cfg, env):
     """The SAC / CrossQ learner of cfg.algo over the trainer's env.
 
     Args:
-        cfg: the run's Config: algo (SACConfig: variant, critics, replay, optimizers, alpha),
-            arch.init_std / action_bound and device (networks, loss and replay buffer go there).
+        cfg: the run's Config: algo (SACConfig: variant, critics, replay, optimizers, alpha,
+            mirror_coef), env.observation_keys (mirror loss), arch.init_std / action_bound and
+            device (networks, loss and replay buffer go there).
         env: the trainer's TransformedEnv; its "observation" spec sizes the networks and its
             action spec (which must be +-arch.action_bound) is the actor's TanhNormal box.
 
@@ -27,10 +28,11 @@ def make_learner(cfg, env):
 
     Raises:
         ValueError: an algo.variant or algo.critic_type that is not known, critic_type=
-            batchrenorm without variant=crossq, algo.mirror_coef > 0, an algo.target_entropy that
-            is neither "auto" nor a number, algo.num_critics < 1, an empty critic_hidden_sizes
-            (or unequal widths for simba), a bad algo.activation, or an env action box that is
-            not +-arch.action_bound.
+            batchrenorm without variant=crossq, algo.mirror_coef > 0 with a decoder arch, an
+            algo.target_entropy that is neither "auto" nor a number, algo.num_critics < 1, an
+            empty critic_hidden_sizes (or unequal widths for simba), a bad algo.activation, or
+            an env action box that is not +-arch.action_bound.
+        KeyError: algo.mirror_coef > 0 and an env.observation_keys entry has no mirror map.
     """
     from footsteps.learners.sac.learner import SACLearner
 
@@ -56,8 +58,8 @@ def make_policy(cfg, env):
 
     Raises:
         ValueError: an invalid algo.variant / critic_type / target_entropy, critic_type=
-            batchrenorm without variant=crossq, algo.mirror_coef > 0, a bad algo.activation, or
-            an env action box that is not +-arch.action_bound.
+            batchrenorm without variant=crossq, a bad algo.activation, or an env action box that
+            is not +-arch.action_bound.
     """
     from footsteps.learners.sac.learner import build_actor, check_settings
 

@@ -9,7 +9,9 @@ next batch). A gradient step samples `batch_size` transitions and computes
           CrossQLoss.qvalue_loss (no target critics: the current and next state-action batches go
           through the critics in one forward pass, so batch renormalization sees both);
   actor   every policy_delay-th step: actor_loss (critics detached) and alpha_loss on its
-          log-probabilities (alpha fixed when fixed_alpha);
+          log-probabilities (alpha fixed when fixed_alpha), plus algo.mirror_coef x the
+          mirror-symmetry loss (footsteps.learners.mirror) of its deterministic action when
+          mirror_coef > 0 (arch=simple: the actor's own joint targets);
 
 then one backward pass through their sum and each network's optimizer, and (sac only) SoftUpdate,
 target <- (1 - tau) target + tau critic.
@@ -31,6 +33,7 @@ from torchrl.objectives import CrossQLoss, SACLoss, SoftUpdate
 import footsteps.learners.sac.models as models
 from footsteps.learners.action_space import checked_action_spec
 from footsteps.learners.base import Learner
+from footsteps.learners.mirror import MirrorLoss, make_mirror_loss
 from footsteps.learners.sac.replay import Replay
 
 VARIANTS = ("sac", "crossq")
@@ -62,11 +65,6 @@ def check_settings(algo) -> None:
             "algo.critic_type=batchrenorm needs algo.variant=crossq: target critics would average "
             "the batch-renorm running statistics (and its integer step counter); with variant=sac "
             "use critic_type=mlp, layernorm or simba"
-        )
-    if algo.mirror_coef > 0:
-        raise ValueError(
-            f"algo.mirror_coef={algo.mirror_coef}: the mirror-symmetry loss is not implemented for "
-            "algo=sac; set algo.mirror_coef=0 (it is supported by algo=ppo)"
         )
     target_entropy(algo.target_entropy, 1)
 
@@ -121,6 +119,44 @@ def build_actor(cfg, env, safe_tanh: bool | None = None):
     )
 
 
+def deterministic_action(actor, action_spec, device=None):
+    """observation -> the actor's deterministic action, with gradients to the actor's parameters.
+
+    What the actor returns under ExplorationType.DETERMINISTIC (TanhNormal's deterministic
+    sample: the tanh of the pre-tanh "loc", scaled into the box [low, high]), computed straight
+    from the actor's network (ObservationNorm, MLP, NormalParamExtractor: raw observations in)
+    rather than through the distribution, so that it is differentiable and reads nothing else.
+    """
+    net = actor.module[0].module  # make_actor's Sequential: "observation" -> ("loc", "scale")
+    low, high = models.action_box(action_spec)
+    center, half = ((high + low) / 2).to(device), ((high - low) / 2).to(device)
+
+    def mean(observation: torch.Tensor) -> torch.Tensor:
+        loc, _ = net(observation)
+        return center + half * torch.tanh(loc)
+
+    return mean
+
+
+def sac_mirror_loss(cfg, env, actor, action_spec, device=None) -> MirrorLoss | None:
+    """The mirror-symmetry loss of algo.mirror_coef > 0 on the actor's deterministic action
+    (make_mirror_loss), else None; the replay buffer's raw observations are what it mirrors.
+
+    Raises:
+        ValueError: a decoder arch (a LowLevelDecoder among env's transforms): its loss compares
+            decoded joint targets, whose proprioception ("decoder_proprio") the replay buffer
+            does not store.
+    """
+    loss = make_mirror_loss(cfg, env, deterministic_action(actor, action_spec, device))
+    if loss is not None and loss.decoder is not None:
+        raise ValueError(
+            f"algo.mirror_coef={cfg.algo.mirror_coef} with a decoder arch: algo=sac's mirror loss "
+            "needs arch=simple (the replay buffer does not store the decoder's proprioception that "
+            "a latent's mirror loss decodes with); use arch=simple or algo=ppo, or set algo.mirror_coef=0"
+        )
+    return loss
+
+
 class SACLearner(Learner):
     """SAC / CrossQ with a replay buffer (footsteps/learners/sac/)."""
 
@@ -135,6 +171,7 @@ class SACLearner(Learner):
         spec = unbatched_action_spec(env)
         critics = self._make_critics(env.observation_spec["observation"].shape[-1], spec.shape[-1])
         self.loss = self._make_loss(critics, spec)
+        self.mirror_loss = sac_mirror_loss(cfg, env, self.actor, spec, self.device)
         self.target_updater = SoftUpdate(self.loss, tau=algo.tau) if algo.variant == "sac" else None
         self._make_optimizers()
         self.replay = Replay(algo.buffer_size, algo.batch_size, device=self.device)
@@ -210,7 +247,8 @@ class SACLearner(Learner):
         One backward serves all three losses (as TorchRL's sota SAC does): the actor loss reads
         the critics through detached parameters and the alpha loss detached log-probabilities,
         so each loss's gradient reaches its own network only, and the actor is scored by the
-        critics as they were before this step's critic update.
+        critics as they were before this step's critic update. The mirror term (mirror_coef > 0)
+        reads the actor's network alone, so it too reaches the actor only, in the actor step.
         """
         if self.algo.variant == "sac":
             critic_loss, _ = self.loss.qvalue_v2_loss(td)
@@ -226,6 +264,10 @@ class SACLearner(Learner):
             total = total + actor_loss
             if "alpha" in self.optimizers:
                 total = total + alpha_loss
+            if self.mirror_loss is not None:  # the actor's gradient only, like actor_loss
+                mirror = self.mirror_loss(td)
+                total = total + self.algo.mirror_coef * mirror
+                out["mirror"] = mirror.detach()
             entropy = -log_prob.mean()
             # actor loss = mean(alpha log pi - min_i Q_i(s, a~pi)): Q's batch mean, for free
             out.update(
@@ -348,6 +390,7 @@ def summarize(logs: list[dict[str, torch.Tensor]]) -> dict[str, float]:
         "alpha": "train/alpha",
         "entropy": "train/entropy",
         "q_mean": "train/q_mean",
+        "mirror": "loss/mirror",
     }
     out = {}
     for key, name in names.items():
