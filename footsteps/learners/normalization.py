@@ -67,8 +67,8 @@ class ReturnNormalizer(nn.Module):
         if not self.enabled:
             return reward
         if self.returns is None or self.returns.shape != reward.shape[:1]:
-            self.returns = torch.zeros(reward.shape[0], dtype=torch.float64)
-        discounted = torch.empty(reward.shape[:2], dtype=torch.float64)
+            self.returns = torch.zeros(reward.shape[0], dtype=torch.float64, device=reward.device)
+        discounted = torch.empty(reward.shape[:2], dtype=torch.float64, device=reward.device)
         for t in range(reward.shape[1]):
             self.returns = self.returns * self.gamma + reward[:, t, 0].to(torch.float64)
             discounted[:, t] = self.returns

@@ -18,7 +18,7 @@ def make_learner(cfg, env):
         A PPOLearner: `policy` the Gaussian ProbabilisticActor of builders.make_models
         ("observation" -> "loc", "scale", "action", "action_log_prob"), a critic writing
         "state_value", ClipPPOLoss with GAE, and an Adam optimizer over the loss's parameters.
-        The modules stay on the CPU (cfg.device is not applied here).
+        Every module (and the return normalizer) is on cfg.device, where the env's batches are.
 
     Raises:
         ValueError: arch.action_bound is not the env's action box, or algo.activation is not
@@ -39,7 +39,7 @@ def make_policy(cfg, env):
         env: an env of the run's config; its "observation" and action specs size the actor.
 
     Returns:
-        The ProbabilisticActor of builders.make_models, freshly initialized, on the CPU: reads
+        The ProbabilisticActor of builders.make_models, freshly initialized, on cfg.device: reads
         "observation", writes "loc", "scale" (state-independent std), "action" (an
         IndependentNormal sample under ExplorationType.RANDOM, "loc" under DETERMINISTIC; not
         clipped to the box) and "action_log_prob". A critic is built alongside and dropped.
@@ -50,4 +50,4 @@ def make_policy(cfg, env):
     """
     from footsteps.learners.ppo.builders import make_models
 
-    return make_models(cfg, env).actor
+    return make_models(cfg, env).actor.to(cfg.device)

@@ -26,10 +26,14 @@ class PPOLearner(Learner):
     def __init__(self, cfg, env):
         self.cfg = cfg
         self.models = make_models(cfg, env)
+        self.device = torch.device(cfg.device)  # where the collector's batches are (env.backend=warp: cuda)
+        self.models.actor.to(self.device)
+        self.models.critic.to(self.device)  # the shared ObservationNorm moves with either
         self.policy = self.models.actor
         self.critic = self.models.critic
         self.obs_norm = self.models.obs_norm
         self.loss, self.advantage, self.return_norm = make_loss(cfg, self.policy, self.critic)
+        self.return_norm.to(self.device)
         self.mirror_loss = make_mirror_loss(cfg, env, self.models.head.net)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.algo.lr)
         self.tested_kls: list[float] = []  # the last update's KL tests, in order (diagnostics)
