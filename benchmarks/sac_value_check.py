@@ -35,6 +35,13 @@ def discounted_first_episode(reward: torch.Tensor, done: torch.Tensor, gamma: fl
     return total
 
 
+def first_episode_length(done: torch.Tensor) -> torch.Tensor:
+    """[envs] length of each env's first episode of a [envs, T] rollout (T where none ended)."""
+    ended = done.any(dim=1)
+    first = done.float().argmax(dim=1) + 1
+    return torch.where(ended, first, torch.full_like(first, done.shape[1]))
+
+
 def critic_values(learner, td) -> list[float]:
     """Q(s, a) of each critic of the learner's loss, averaged over `td`."""
     loss = learner.loss
@@ -88,12 +95,15 @@ def main(argv=None) -> list[dict]:
                 "ratio": sum(q) / len(q) / max(float(returns.mean()), 1e-9),
                 "terms": terms,
                 "action_abs": float(rollout["action"].abs().mean()),
+                "length": float(first_episode_length(done).float().mean()),
+                "fell": float((rollout["next", "terminated"][..., 0].cumsum(1) > 0)[:, -1].float().mean()),
             }
             rows.append(row)
             print(
                 f"  {row['mode']:13s} return from s0 {row['return']:7.2f}  Q(s0, a0) "
                 f"{', '.join(f'{v:.2f}' for v in q)}  ratio {row['ratio']:.2f}  |action| "
-                f"{row['action_abs']:.2f}\n  {'':13s} reward terms {terms}"
+                f"{row['action_abs']:.2f}  first episode: length {row['length']:.1f}, fell "
+                f"{row['fell']:.2f}\n  {'':13s} reward terms {terms}"
             )
     finally:
         env.close()
