@@ -363,6 +363,11 @@ BUILDER_RULES = [
         "algo.mirror_coef=0.5",
         "mirror loss needs arch=simple",
     ),
+    (
+        ["experiment=smoke_sac", "+reward.terms.action.params.mean_action=true"],
+        "reward.terms.action.params.mean_action=true",
+        "algo=sac's loc is before the tanh",
+    ),
 ]
 
 
