@@ -12,6 +12,7 @@ holds the curves.
     python benchmarks/learning.py --recipe fast --modes standing --frames 3000000 --seeds 0 1
     python benchmarks/learning.py --compare paper,fast --modes standing --frames 3000000 --seeds 0 1
     python benchmarks/learning.py --recipe fast --set algo.lr=3e-4 --frames 300000   # a probe
+    python benchmarks/learning.py --resume runs/learning/<time> --frames 1000000    # go on from the checkpoints
 
 It prints, per run, the first frame count at which the mean episode length reaches 100, 200 and
 400 steps and footsteps reached per episode reaches 2 and 5, and with --compare the ratio of
