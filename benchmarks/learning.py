@@ -275,6 +275,10 @@ def run_one(
         with StopRequest() as stop:
             trainer.train(stop, on_batch=record)
             run["complete"] = not stop and trainer.frames >= cfg.algo.total_frames - cfg.algo.frames_per_batch + 1
+        last = run["records"][-1] if run["records"] else None
+        if run["complete"] and eval_every > 0 and last is not None and "eval" not in last:
+            # The budget rarely falls on a multiple of eval_every: the final policy is evaluated too.
+            last["eval"] = evaluate_unassisted(cfg, trainer.policy, eval_episodes, seed + 10_000)
     finally:
         trainer.close()
     run["thresholds"] = thresholds(run["records"])

@@ -139,7 +139,7 @@ def test_eval_every_records_the_unassisted_deterministic_policy(tmp_path):
     assert data["eval_every"] == 512 and data["eval_episodes"] == 2
     records = data["runs"][0]["records"]
     assert [r["frames"] for r in records] == [256, 512, 768]
-    assert [("eval" in r) for r in records] == [False, True, False]
+    assert [("eval" in r) for r in records] == [False, True, True]  # at 512, and the final policy
     evaluation = records[1]["eval"]
     assert set(evaluation) == {"standing", "forward"}
     for mode in evaluation.values():
