@@ -342,7 +342,7 @@ def _total_frames_problems(total: Any, fps: float | None) -> list[str]:
 def _learner_problems(look: _Lookup, algo_name: Any) -> list[str]:
     """The choices only one learner has: PPO's target_kl and lr_schedule, SAC's variant and critic."""
     if algo_name == "sac":
-        return _sac_problems(look.get) + _sac_mean_action_problems(look.get)
+        return _sac_problems(look.get)
     problems = []
     if algo_name == "ppo":
         target_kl = look.get("algo.target_kl")
@@ -553,6 +553,13 @@ def _action_option_problems(get: Callable[..., Any]) -> list[str]:
                 "decoder arch's mean action is a latent, not joint targets; set "
                 f"reward.terms.{name}.params.mean_action=false"
             )
+        elif mean and _get(term, "weight", 0.0) != 0 and get("algo.name") == "sac":
+            # the term reads the Gaussian's loc as the mean action; SAC's loc is before the tanh
+            problems.append(
+                f"reward.terms.{name}.params.mean_action=true reads the policy's Gaussian mean (loc) as "
+                "its mean action, but algo=sac's loc is before the tanh; set "
+                f"reward.terms.{name}.params.mean_action=false (or use algo=ppo)"
+            )
     return problems + _decoder_arch_problems(get)
 
 
@@ -629,21 +636,6 @@ def _sac_problems(get: Callable[..., Any]) -> list[str]:
         problems.append(
             f"algo.critic_hidden_sizes={list(sizes)!r} must be a non-empty list of layer widths, each an integer >= 1"
         )
-    return problems
-
-
-def _sac_mean_action_problems(get: Callable[..., Any]) -> list[str]:
-    """params.mean_action scores the Gaussian's "loc" as the action's mean: SAC's loc is the
-    pre-tanh mean (its mean action is the tanh of it), so the term would score the wrong action."""
-    problems = []
-    for name, term in dict(get("reward.terms") or {}).items():
-        mean = dict(_get(term, "params", None) or {}).get("mean_action", False)
-        if mean is True and _get(term, "weight", 0.0) != 0:
-            problems.append(
-                f"reward.terms.{name}.params.mean_action=true reads the policy's Gaussian mean (loc) as "
-                "its mean action, but algo=sac's loc is before the tanh; set "
-                f"reward.terms.{name}.params.mean_action=false (or use algo=ppo)"
-            )
     return problems
 
 
