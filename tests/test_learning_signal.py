@@ -20,7 +20,7 @@ from tensordict import TensorDict
 
 from footsteps.envs.config import EnvConfig, RandomizationConfig, TaskConfig
 from footsteps.envs.footstep_env import FootstepEnv
-from footsteps.learners.normalization import ReturnNormalizer, RunningMeanStd
+from footsteps.learners.normalization import ObservationNorm, ReturnNormalizer, RunningMeanStd
 from footsteps.rewards import terms as T
 from footsteps.task.planner import PlannerConfig
 from footsteps.task.targets import TargetConfig, advance_targets, current_targets
@@ -204,6 +204,31 @@ def test_running_mean_std_matches_numpy_over_merged_batches():
     np.testing.assert_allclose(rms.mean.numpy(), everything.mean(0), rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(rms.var.numpy(), everything.var(0), rtol=1e-6)
     assert float(rms.count) == pytest.approx(len(everything))
+
+
+def test_observation_norm_follows_its_statistics_through_updates_loads_and_moves():
+    """ObservationNorm caches mean and std per change of its statistics: each change (update,
+    load_state_dict, a dtype move) must show at once."""
+
+    def expected(norm, x):
+        mean, var = norm.stats.mean.to(x.dtype), norm.stats.var.to(x.dtype)
+        return ((x - mean) / torch.sqrt(var + norm.eps)).clamp(-norm.clip, norm.clip)
+
+    torch.manual_seed(0)
+    norm, x = ObservationNorm(3), torch.randn(5, 3)
+    torch.testing.assert_close(norm(x), expected(norm, x))  # the initial statistics: the identity
+    for loc in (4.0, -2.0):
+        norm.update(loc + 3 * torch.randn(64, 3))
+        torch.testing.assert_close(norm(x), expected(norm, x), rtol=0, atol=0)
+    other = ObservationNorm(3)
+    other.update(10 + torch.randn(64, 3))
+    norm.load_state_dict(other.state_dict())
+    torch.testing.assert_close(norm(x), other(x), rtol=0, atol=0)
+    assert norm(x).mean() < -5  # the loaded mean of ~10, not the cached one
+    torch.testing.assert_close(norm(x.double()), expected(norm, x.double()), rtol=0, atol=0)
+    norm.to(torch.float32)  # the buffers become other tensors
+    norm.update(torch.randn(64, 3))
+    torch.testing.assert_close(norm(x), expected(norm, x), rtol=0, atol=0)
 
 
 def test_return_normalizer_scales_by_the_std_of_hand_computed_discounted_returns():

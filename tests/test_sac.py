@@ -176,6 +176,25 @@ def test_target_critics_move_by_tau():
     assert moved
 
 
+def test_target_critics_move_by_tau_after_a_state_is_loaded():
+    """The soft update's tensor pairs are collected once: a loaded state (copied in place) must
+    still be what it averages."""
+    torch.manual_seed(0)
+    learner, _, _ = learner_for("algo.tau=0.1")
+    learner.gradient_step(random_batch())  # the update has collected its pairs
+    other, _, _ = learner_for("algo.tau=0.1")
+    other.gradient_step(random_batch())
+    other.gradient_step(random_batch())
+    learner.load_state_dict(other.state_dict())
+    target_before = {k: v.detach().clone() for k, v in learner.loss.target_qvalue_network_params.items(True, True)}
+    critic_before = critic_params(learner)
+    assert all(torch.equal(critic_before[k], v) for k, v in critic_params(other).items())
+    learner.target_updater.step()
+    for key, before in target_before.items():
+        after = learner.loss.target_qvalue_network_params.get(key)
+        torch.testing.assert_close(after, 0.9 * before + 0.1 * critic_before[key])
+
+
 def test_crossq_has_no_target_critics():
     learner, _, _ = learner_for("algo.variant=crossq", "algo.critic_type=batchrenorm")
     assert learner.target_updater is None

@@ -39,13 +39,35 @@ class ObservationNorm(nn.Module):
         super().__init__()
         self.stats = RunningMeanStd((size,))
         self.enabled, self.clip, self.eps = enabled, clip, eps
+        self._cached: dict = {}  # (ids of mean, var; dtype) -> (mean, var, versions, mean, std in dtype)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if not self.enabled:
             return x
-        mean = self.stats.mean.to(x.dtype)
-        std = torch.sqrt(self.stats.var.to(x.dtype) + self.eps)
+        mean, std = self._mean_std(x.dtype)
         return ((x - mean) / std).clamp(-self.clip, self.clip)
+
+    def _mean_std(self, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+        """The statistics in `dtype`, computed once per change of them: a SAC gradient step
+        normalizes 8 batches with the same statistics (actor, critics, target critics, s and s').
+        An entry holds the buffers it was computed from and their in-place version counters:
+        update() and load_state_dict() bump the counters, and .to() or a loss module's parameter
+        swap (TorchRL's losses put their own copies of the buffers in place) bring other
+        tensors, each with an entry of its own."""
+        mean, var = self.stats.mean, self.stats.var
+        if torch.compiler.is_compiling():  # no Python-side cache inside a compiled graph
+            return mean.to(dtype), torch.sqrt(var.to(dtype) + self.eps)
+        key = (id(mean), id(var), dtype)
+        versions = (mean._version, var._version)
+        entry = self._cached.get(key)
+        # the entry keeps its buffers alive, so an id in a key is never reused by another tensor
+        if entry is None or entry[0] is not mean or entry[1] is not var or entry[2] != versions:
+            if len(self._cached) >= 8:  # stale entries of moved or replaced buffers
+                self._cached.clear()
+            with torch.inference_mode(False), torch.no_grad():  # plain tensors even if built in inference
+                entry = (mean, var, versions, mean.to(dtype), torch.sqrt(var.to(dtype) + self.eps))
+            self._cached[key] = entry
+        return entry[3], entry[4]
 
     def update(self, x: torch.Tensor) -> None:
         if self.enabled:

@@ -3,6 +3,7 @@
 models.py   the TanhNormal actor over the env's action box and the critics (mlp, layernorm,
             simba, batchrenorm), over one observation normalizer the actor owns
 replay.py   the replay buffer (raw observations, the loss's keys only) and its checkpoint file
+target_update.py  TorchRL's SoftUpdate with its Polyak average in one foreach call
 learner.py  SACLearner: the gradient step on TorchRL's SACLoss / CrossQLoss and SoftUpdate, and
             the Learner interface (update, state_dict, save_files / load_files)
 """

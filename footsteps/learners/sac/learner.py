@@ -14,7 +14,7 @@ next batch). A gradient step samples `batch_size` transitions and computes
           mirror_coef > 0 (arch=simple: the actor's own joint targets);
 
 then one backward pass through their sum and each network's optimizer, and (sac only) SoftUpdate,
-target <- (1 - tau) target + tau critic.
+target <- (1 - tau) target + tau critic (in one foreach call: target_update.py).
 
 Bootstrapping is masked by ("next", "terminated") (a fall), never by "done": a truncated episode
 (the step limit) bootstraps from its last state, as TorchRL's TD(0) estimator does with these keys.
@@ -28,13 +28,14 @@ from typing import Any
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.objectives import CrossQLoss, SACLoss, SoftUpdate
+from torchrl.objectives import CrossQLoss, SACLoss
 
 import footsteps.learners.sac.models as models
 from footsteps.learners.action_space import checked_action_spec
 from footsteps.learners.base import Learner
 from footsteps.learners.mirror import MirrorLoss, make_mirror_loss
 from footsteps.learners.sac.replay import Replay
+from footsteps.learners.sac.target_update import ForeachSoftUpdate
 
 VARIANTS = ("sac", "crossq")
 
@@ -172,7 +173,7 @@ class SACLearner(Learner):
         critics = self._make_critics(env.observation_spec["observation"].shape[-1], spec.shape[-1])
         self.loss = self._make_loss(critics, spec)
         self.mirror_loss = sac_mirror_loss(cfg, env, self.actor, spec, self.device)
-        self.target_updater = SoftUpdate(self.loss, tau=algo.tau) if algo.variant == "sac" else None
+        self.target_updater = ForeachSoftUpdate(self.loss, tau=algo.tau) if algo.variant == "sac" else None
         self._make_optimizers()
         self.replay = Replay(algo.buffer_size, algo.batch_size, device=self.device)
         self.gradient_steps = 0  # critic steps, cumulative
