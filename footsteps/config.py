@@ -178,6 +178,10 @@ class Config:
     # did not make (no .footsteps-run marker: footsteps.run_folder.claim_run_folder). Any-typed
     # so it holds a bool or "force"; footsteps.config_checks refuses other values.
     resume: Any = True
+    # A checkpoint.pt whose policy and learner state (not its replay buffer, frames or random
+    # streams) a fresh run starts from: fine-tuning (footsteps/training/init_from.py). A resumed
+    # run goes on from its own checkpoint instead.
+    init_from: Optional[str] = None
     checkpoint_every: int = 10  # updates between checkpoints (and one at the end)
     # A run folder's lock held from another host is taken over after this long without an
     # update (on this host, as soon as the holder's pid is gone).

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 from footsteps.section_checks import (  # noqa: F401 - ConfigError and raise_problems are this module's API too
@@ -429,7 +430,22 @@ def _run_option_problems(look: _Lookup) -> list[str]:
         problems.append(f"resume={resume!r} is not one of true, false, force")
     if not look.missing("device"):
         problems += device_problems(look.get("device"))
+    problems += init_from_problems(look.get("init_from"))
     return problems
+
+
+def init_from_problems(init_from) -> list[str]:
+    """init_from, when set, names a checkpoint file (its contents are checked when it is read)."""
+    if init_from is None:
+        return []
+    path = Path(str(init_from)).expanduser()
+    if path.is_file():
+        return []
+    what = "is a folder" if path.is_dir() else "does not exist"
+    return [
+        f"init_from={init_from!r} {what}: give a run's checkpoint file "
+        "(<run_dir>/checkpoints/checkpoint.pt), or leave init_from unset to train from scratch"
+    ]
 
 
 def _section_problems(look: _Lookup, bad_keys: set[str], earlier: list[str]) -> list[str]:

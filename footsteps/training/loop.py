@@ -35,6 +35,7 @@ from footsteps.run_folder import claim_run_folder, config_file
 from footsteps.training.assist_level import AssistLevel
 from footsteps.training.collectors import make_collector
 from footsteps.training.episode_stats import EpisodeCounts
+from footsteps.training.init_from import apply_init_state, read_init_state
 from footsteps.training.metrics_logger import MetricsLogger
 from footsteps.training.resume_check import check_resume_config, with_current_defaults
 from footsteps.training.run_lock import RunLock
@@ -67,6 +68,9 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.config_dict = OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
         resume_state = self._read_resume_state()  # before the env: a refused resume fails fast
+        init_state = (
+            None if resume_state is not None or not cfg.init_from else read_init_state(cfg.init_from, self.config_dict)
+        )
         self.videos = TrainingVideos(cfg, self.run_dir)  # as fast: a bad logger.video_mode
         self.env = make_env(cfg, seed=cfg.seed)
         try:
@@ -76,10 +80,14 @@ class Trainer:
             self.assist_level = AssistLevel(cfg.task.balance_assist)
             if resume_state is not None:
                 self._resume(resume_state)
+            elif init_state is not None:
+                frames_before = apply_init_state(self.policy, self.learner, init_state, cfg.init_from)
+                log.info("initialized from %s (trained on %d frames)", cfg.init_from, frames_before)
         except BaseException:
             self.env.close()
             raise
         self.resumed = resume_state is not None
+        self.initialized_from = init_state is not None
         # Written after a successful resume check, so a refused resume leaves the run as it was.
         config_file(self.run_dir).write_text(OmegaConf.to_yaml(self.config_dict))
         # History past the checkpoint (a killed run) is cut, so a resumed curve never loops back.
@@ -149,8 +157,8 @@ class Trainer:
         if remaining == 0:
             log.info("run already complete (%d frames)", self.frames)
             return metrics
-        if not self.resumed and self.frames == 0:
-            self.learner.prepare(self.env)
+        if not self.resumed and not self.initialized_from and self.frames == 0:
+            self.learner.prepare(self.env)  # init_from's statistics are the checkpoint's
         self._set_env_progress()
         self.collector = make_collector(self.cfg, self.env, self.policy, remaining)
         bar = self._progress_bar()

@@ -59,7 +59,7 @@ def config_differences(saved: dict, new: dict) -> list[tuple[str, Any, Any]]:
     return diffs
 
 
-def _show(value: Any) -> str:
+def show_value(value: Any) -> str:
     return "(absent)" if value is _ABSENT else repr(value)
 
 
@@ -85,7 +85,7 @@ def check_resume_config(saved: dict, new: dict, checkpoint: str) -> None:
     diffs = config_differences(saved, new)
     if not diffs:
         return
-    lines = "\n  ".join(f"{key}: {_show(old)} -> {_show(cur)}" for key, old, cur in diffs)
+    lines = "\n  ".join(f"{key}: {show_value(old)} -> {show_value(cur)}" for key, old, cur in diffs)
     raise ResumeConfigError(
         f"refusing to resume {checkpoint}: the config differs from the one it was trained with "
         f"in {len(diffs)} setting{'s' * (len(diffs) > 1)} (saved -> now):\n  {lines}\n"

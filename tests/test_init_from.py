@@ -1,0 +1,76 @@
+"""init_from: a fresh run starts from another run's weights (fine-tuning), counts its own frames,
+keeps its own replay buffer, and refuses a checkpoint whose weights mean something else."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from test_sac_training import SMALL, make_config
+
+from footsteps.checkpoint import checkpoint_path, load_checkpoint
+from footsteps.config_checks import ConfigError, check_config
+from footsteps.training.init_from import InitFromError
+from footsteps.training.loop import Trainer
+
+
+def _trained_standing_run(tmp_path):
+    from footsteps.train import run_training
+
+    cfg = make_config([*SMALL, "arch=simple", "algo.total_frames=256", "task.planner.mode_probs={standing: 1.0}"])
+    run_training(cfg, tmp_path / "standing")
+    return checkpoint_path(tmp_path / "standing")
+
+
+def test_a_run_started_from_a_checkpoint_has_its_weights_and_its_own_frames(tmp_path):
+    ckpt = _trained_standing_run(tmp_path)
+    saved = load_checkpoint(ckpt)
+    cfg = make_config(
+        [
+            *SMALL,
+            "arch=simple",
+            "algo.total_frames=256",
+            "task.planner.mode_probs={forward: 1.0}",  # what fine-tuning changes
+            "algo.actor_lr=1e-4",
+            "seed=3",
+            f"init_from={ckpt}",
+        ]
+    )
+    trainer = Trainer(cfg, tmp_path / "forward")
+    try:
+        for name, value in saved["policy"].items():
+            torch.testing.assert_close(trainer.policy.state_dict()[name], value, rtol=0, atol=0)
+        learner = trainer.learner
+        for key, value in saved["learner"]["loss"].items():  # critics, target critics, alpha
+            torch.testing.assert_close(learner.loss.state_dict()[key], value, rtol=0, atol=0)
+        assert trainer.frames == 0 and len(learner.replay) == 0  # its own count, its own buffer
+        assert learner.gradient_steps == saved["learner"]["gradient_steps"] > 0
+        trainer.train(stop=None)
+        assert trainer.frames == 256 and len(learner.replay) == 256
+    finally:
+        trainer.close()
+    again = load_checkpoint(checkpoint_path(tmp_path / "forward"))
+    assert again["frames"] == 256 and again["config"]["init_from"] == str(ckpt)
+    assert saved["frames"] == load_checkpoint(ckpt)["frames"]  # the source run is untouched
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("arch.action_scale=0.25", "arch.action_scale"),
+        ("algo.critic_type=mlp", "algo.critic_type"),
+        ("env.orientation_frame=spawn", "env.orientation_frame"),
+    ],
+)
+def test_weights_trained_with_other_meaning_settings_are_refused(tmp_path, override, key):
+    ckpt = _trained_standing_run(tmp_path)
+    cfg = make_config([*SMALL, "arch=simple", "algo.total_frames=256", override, f"init_from={ckpt}"])
+    with pytest.raises(InitFromError, match=key) as err:
+        Trainer(cfg, tmp_path / "other")
+    assert str(ckpt) in str(err.value)
+    assert not (tmp_path / "other" / "checkpoints").exists()  # nothing written
+
+
+def test_init_from_a_missing_file_is_a_config_error(tmp_path):
+    cfg = make_config([*SMALL, f"init_from={tmp_path / 'nowhere.pt'}"])
+    with pytest.raises(ConfigError, match="init_from=.*does not exist"):
+        check_config(cfg)
