@@ -57,6 +57,9 @@ WINDOW_FRAMES = 57_600
 LOSS_KEYS = {
     "action_std": "loss/action_std",
     "kl_early_stop": "loss/kl_early_stop",
+    "minibatch_steps": "loss/minibatch_steps",
+    "value_only_steps": "loss/value_only_steps",
+    "explained_variance": "train/explained_variance",
     "lr": "loss/lr",
     "kl": "train/kl",
     "clip_fraction": "train/clip_fraction",  # PPO's trust region

@@ -85,6 +85,10 @@ class PPOConfig(AlgoConfig):
     # KL exceeded 2 * desired_kl, lr * 1.5 below desired_kl / 2, kept in [1e-5, 1e-2].
     lr_schedule: str = "fixed"
     desired_kl: float = 0.01
+    # What target_kl's early stop ends: all (SB3's: the epochs, the value function's steps with
+    # them) or policy (the policy's steps only; the value function trains on every minibatch of
+    # every epoch, since its loss moves no policy and so needs no trust region).
+    kl_stop_scope: str = "all"
     ortho_init: bool = True  # SB3's orthogonal init, policy head gain 0.01 (footsteps/learners/ppo/models.py)
     normalize_rewards: bool = MISSING
     # A floor on the policy's std (0: none), e.g. 0.05: the smoothness terms and the clipped

@@ -83,6 +83,7 @@ _NON_NEGATIVE = _number(0)
 _UNIT = _number(0, 1)
 
 LR_SCHEDULES = ("fixed", "kl_adaptive")
+KL_STOP_SCOPES = ("all", "policy")
 ALGOS = ("ppo", "sac")
 SAC_VARIANTS = ("sac", "crossq")
 SAC_CRITIC_TYPES = ("mlp", "layernorm", "simba", "batchrenorm")
@@ -353,6 +354,10 @@ def _learner_problems(look: _Lookup, algo_name: Any) -> list[str]:
             )
         if not look.missing("algo.lr_schedule") and look.get("algo.lr_schedule") not in LR_SCHEDULES:
             problems.append(f"algo.lr_schedule={look.get('algo.lr_schedule')!r} is not one of {list(LR_SCHEDULES)}")
+        if not look.missing("algo.kl_stop_scope") and look.get("algo.kl_stop_scope") not in KL_STOP_SCOPES:
+            problems.append(
+                f"algo.kl_stop_scope={look.get('algo.kl_stop_scope')!r} is not one of {list(KL_STOP_SCOPES)}"
+            )
     return problems
 
 

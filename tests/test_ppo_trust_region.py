@@ -173,6 +173,48 @@ def test_the_kl_early_stop_fires_once_the_kl_passes_the_threshold_and_not_before
         assert metrics["loss/minibatch_steps"] == all_steps and metrics["loss/kl_early_stop"] == 0.0
 
 
+def test_with_kl_stop_scope_policy_the_value_function_trains_on_after_the_stop(env):
+    learner = make_learner(
+        env,
+        "algo.target_kl=1e-12",  # stops after the first step, as above
+        "algo.kl_stop_scope=policy",
+        "algo.epochs=3",
+        "algo.lr=1e-3",
+        "algo.frames_per_batch=64",
+        "algo.minibatch_size=16",
+    )
+    data = fixed_batch(learner, env, steps=32)
+    actor = {k: v.clone() for k, v in learner.models.actor.state_dict().items()}
+    critic = {k: v.clone() for k, v in learner.models.critic.state_dict().items()}
+    torch.manual_seed(0)
+    metrics = learner.update(data.clone(), stop=False)
+    assert metrics["loss/minibatch_steps"] == 1 and metrics["loss/kl_early_stop"] == 1.0
+    assert metrics["loss/value_only_steps"] == 3 * 64 // 16 - 1  # every other minibatch
+    moved_actor = {k for k, v in learner.models.actor.state_dict().items() if not torch.equal(v, actor[k])}
+    moved_critic = {k for k, v in learner.models.critic.state_dict().items() if not torch.equal(v, critic[k])}
+    assert moved_critic and moved_actor
+    reference = make_learner(
+        env,
+        "algo.target_kl=1e-12",
+        "algo.epochs=3",
+        "algo.lr=1e-3",
+        "algo.frames_per_batch=64",
+        "algo.minibatch_size=16",
+    )
+    reference.models.actor.load_state_dict(actor)  # the same start, scope=all: the same one step
+    reference.models.critic.load_state_dict(critic)
+    torch.manual_seed(0)
+    reference.update(data.clone(), stop=False)
+    for k, v in learner.models.actor.state_dict().items():  # the value steps left the policy alone
+        torch.testing.assert_close(v, reference.models.actor.state_dict()[k], rtol=0, atol=0)
+    changed = [
+        k
+        for k, v in learner.models.critic.state_dict().items()
+        if not torch.equal(v, reference.models.critic.state_dict()[k])
+    ]
+    assert changed  # and the value function went further than the stopped one
+
+
 def test_the_early_stop_threshold_sits_between_two_tested_kls(env):
     """With the threshold between the KLs tested before steps k - 1 and k, exactly k steps are
     taken: the stop reads the exact KL of the minibatch about to be stepped."""

@@ -80,14 +80,19 @@ class PPOLearner(Learner):
 
     def _epochs(self, flat: TensorDictBase, stop) -> dict | None:
         algo = self.cfg.algo
-        stats, kl_stopped, steps = {}, False, 0
+        stats, kl_stopped, steps, value_steps = {}, False, 0, 0
         kl_sum, kl_tests = 0.0, 0
         self.tested_kls = []
+        value_only_after_stop = algo.kl_stop_scope == "policy"
         for _ in range(algo.epochs):
             for idx in torch.randperm(flat.numel()).split(algo.minibatch_size):
                 if stop:
                     return None
                 minibatch = flat[idx]
+                if kl_stopped:  # kl_stop_scope=policy: the value function goes on alone
+                    self._value_step(minibatch, stats)
+                    value_steps += 1
+                    continue
                 if algo.target_kl is not None:
                     # As SB3: skip the step on a minibatch the policy has already moved too far on.
                     kl = self.exact_kl(minibatch)
@@ -95,19 +100,37 @@ class PPOLearner(Learner):
                     self.tested_kls.append(kl)
                     if kl > 1.5 * algo.target_kl:
                         kl_stopped = True
+                        if value_only_after_stop:
+                            self._value_step(minibatch, stats)
+                            value_steps += 1
+                            continue
                         break
                 self._step(minibatch, stats)
                 steps += 1
-            if kl_stopped:
+            if kl_stopped and not value_only_after_stop:
                 break
-        result = {f"loss/{k}": v / max(steps, 1) for k, v in stats.items()}
+        result = {f"loss/{k}": v / max(steps, 1) for k, v in stats.items() if k != "value_only"}
         if kl_tests:
             # the exact KL of the minibatches tested before each step
             result["loss/kl_tested"] = kl_sum / kl_tests
         result["loss/minibatch_steps"] = steps
+        if value_only_after_stop:
+            result["loss/value_only_steps"] = value_steps
+            if value_steps:
+                result["loss/loss_critic_value_only"] = stats["value_only"] / value_steps
         result["loss/kl_early_stop"] = float(kl_stopped)
         result["loss/lr"] = self.optimizer.param_groups[0]["lr"]
         return result
+
+    def _value_step(self, minibatch: TensorDictBase, stats: dict) -> None:
+        """One Adam step on the value loss alone (kl_stop_scope=policy, after the KL stop): the
+        policy's parameters get no gradient, so Adam leaves them (and their moments) as they are."""
+        out = self.loss(minibatch)
+        self.optimizer.zero_grad(set_to_none=True)
+        out["loss_critic"].backward()
+        torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.algo.max_grad_norm)
+        self.optimizer.step()
+        stats["value_only"] = stats.get("value_only", 0.0) + float(out["loss_critic"].detach())
 
     def _step(self, minibatch: TensorDictBase, stats: dict) -> None:
         """One Adam step on the clipped objective, the value loss, and the optional entropy and
