@@ -17,7 +17,8 @@ entropy_coef: 0.0
 critic_coef: 0.5
 mirror_coef: 0.0       # mirror-symmetry loss weight (Yu et al. 2018, footsteps/learners/mirror.py); 0: off
 lr: 1.0e-4
-# Also algo.lr_schedule (fixed | kl_adaptive), algo.desired_kl (0.01) and algo.ortho_init (true):
+# Also algo.lr_schedule (fixed | kl_adaptive), algo.desired_kl (0.01), algo.kl_stop_scope (all | policy)
+# and algo.ortho_init (true):
 # their defaults live in footsteps/config.py, so runs saved before they existed resume unchanged.
 normalize_observations: true
 normalize_rewards: true
