@@ -596,3 +596,37 @@ def test_a_replay_file_holds_the_valid_part_only(tmp_path):
     (path,) = (tmp_path / "a").glob("replay-*.pt")
     # 16 transitions of 6 small entries: a few KB, where the 100,000-slot ring is megabytes
     assert path.stat().st_size < 100_000, path.stat().st_size
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+def test_batch_renorm_computes_what_torchrls_does_with_the_counter_clamped(smooth):
+    """models.BatchRenorm's training path (its own variance, for speed) against TorchRL's
+    BatchRenorm1d with the counter clamped in place after each call, through and past the
+    warm-up: outputs, gradients and running statistics; evaluation is TorchRL's own."""
+    from torchrl.modules import BatchRenorm1d
+
+    from footsteps.learners.sac.models import BatchRenorm
+
+    torch.manual_seed(0)
+    ours = BatchRenorm(6, momentum=0.1, warmup_steps=3, smooth=smooth)
+    ref = BatchRenorm1d(6, momentum=0.1, warmup_steps=3, smooth=smooth)
+    with torch.no_grad():
+        for m in (ours, ref):
+            m.weight.copy_(torch.linspace(0.5, 1.5, 6))
+            m.bias.copy_(torch.linspace(-1, 1, 6))
+    for step in range(9):
+        x = (3 * torch.randn(32, 6) + step).requires_grad_(True)
+        x_ref = x.detach().clone().requires_grad_(True)
+        out, out_ref = ours(x), ref(x_ref)
+        ref.num_batches_tracked.clamp_(max=ref.warmup_steps)
+        torch.testing.assert_close(out, out_ref, rtol=1e-5, atol=1e-5)
+        (out * torch.arange(6.0)).sum().backward()
+        (out_ref * torch.arange(6.0)).sum().backward()
+        torch.testing.assert_close(x.grad, x_ref.grad, rtol=1e-4, atol=1e-5)
+        for name in ("running_mean", "running_var", "num_batches_tracked"):
+            torch.testing.assert_close(getattr(ours, name), getattr(ref, name), rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(ours.weight.grad, ref.weight.grad, rtol=1e-4, atol=1e-5)
+    assert int(ours.num_batches_tracked) == 3
+    ours.eval(), ref.eval()
+    x = torch.randn(5, 6)
+    torch.testing.assert_close(ours(x), ref(x))

@@ -54,19 +54,45 @@ class SharedNorm(nn.Module):
 
 
 class BatchRenorm(BatchRenorm1d):
-    """TorchRL's BatchRenorm1d with its warm-up counter kept at warmup_steps.
+    """TorchRL's BatchRenorm1d, with two measured fixes, the same computation otherwise.
 
-    TorchRL 0.14.1 calls `num_batches_tracked.clamp_max(warmup_steps)` out of place, so the
-    counter grows without bound and the warm-up factor (counter // warmup_steps) reaches 2, 3, ...
-    after 2x, 3x warmup_steps, multiplying the renormalization's r - 1 and d instead of holding
-    them at the batch-renorm values. Clamping in place keeps the factor at 1 after the warm-up.
+    - Its warm-up counter is kept at warmup_steps: TorchRL 0.14.1 calls
+      `num_batches_tracked.clamp_max(warmup_steps)` out of place, so the counter grows without
+      bound and the warm-up factor (counter // warmup_steps) reaches 2, 3, ... after 2x, 3x
+      warmup_steps, multiplying the renormalization's r - 1 and d instead of holding them at the
+      batch-renorm values. Clamping in place keeps the factor at 1 after the warm-up.
+    - In training on [batch, features], the batch variance is the mean of squared deviations:
+      torch's `x.var(0)` takes a slow path on the CPU (0.8-1.1 ms against 0.06 ms for [512, 256]
+      on the 2-core machine, forward; 6 calls a CrossQ gradient step). Evaluation, and inputs of
+      other shapes, go through TorchRL's forward unchanged.
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        out = super().forward(x)
+        out = self._train_forward(x) if self.training and x.dim() == 2 else super().forward(x)
         if self.training and self.warmup_steps > 0:
             self.num_batches_tracked.clamp_(max=self.warmup_steps)
         return out
+
+    def _train_forward(self, x: torch.Tensor) -> torch.Tensor:
+        """BatchRenorm1d.forward's training branch (torchrl/modules/models/batchrenorm.py)."""
+        running_std = (self.running_var + self.eps).sqrt()
+        b_mean = x.mean(0)
+        b_var = (x - b_mean).square().mean(0)
+        b_std = (b_var + self.eps).sqrt()
+        r = torch.clamp(b_std.detach() / running_std, 1 / self.max_r, self.max_r)
+        d = torch.clamp((b_mean.detach() - self.running_mean) / running_std, -self.max_d, self.max_d)
+        if self.warmup_steps > 0:
+            steps = self.num_batches_tracked
+            factor = steps / self.warmup_steps if self.smooth else steps // self.warmup_steps
+            r = 1.0 + (r - 1.0) * factor
+            d = d * factor
+        y = (x - b_mean) / b_std * r + d
+        unbiased_var = b_var.detach() * x.shape[0] / (x.shape[0] - 1)
+        with torch.no_grad():
+            self.running_var += self.momentum * (unbiased_var - self.running_var)
+            self.running_mean += self.momentum * (b_mean.detach() - self.running_mean)
+            self.num_batches_tracked += 1
+        return self.weight * y + self.bias
 
 
 class ResidualBlock(nn.Module):
