@@ -159,3 +159,43 @@ def test_episode_sums_of_each_reward_term_over_the_ended_episodes():
     weights = {name: term.weight for name, term in cfg.reward.terms.items()}
     weighted = sum(weights[name] * stats[f"episode_reward_terms/{name}"] for name in expected)
     assert math.isclose(weighted, stats["episode_reward"], rel_tol=1e-4)
+
+
+def test_episode_statistics_per_walking_mode():
+    """In a run of mixed modes the ended episodes' length and footsteps are also kept per mode,
+    read from the plan's mode in the batch; they add up to the overall numbers."""
+    from footsteps.rollouts.env import make_env
+    from footsteps.task.planner import PLAN_MODES
+    from footsteps.testing import compose_train_config
+
+    cfg = compose_train_config(
+        [
+            "experiment=smoke",
+            "env.num_envs=4",
+            "env.termination.max_steps=20",
+            "task.planner.mode_probs={standing: 0.5, forward: 0.5, backward: 0, lateral: 0, curved: 0}",
+        ]
+    )
+    env = make_env(cfg, seed=1)
+    try:
+        data = env.rollout(70, break_when_any_done=False)
+    finally:
+        env.close()
+    nxt = data["next"]
+    done = nxt["done"].squeeze(-1)
+    mode = nxt["task", "mode"].reshape(done.shape)[done]
+    steps = nxt["step_count"].squeeze(-1)[done].float()
+    reached = nxt["footsteps_reached"].squeeze(-1)[done].float()
+    stats = episode_stats(data, max_steps=20)
+    seen = sorted({PLAN_MODES[i] for i in mode.tolist()})
+    assert seen == ["forward", "standing"]  # 4 envs x 3+ episodes each: both modes ended
+    for name in seen:
+        chosen = mode == PLAN_MODES.index(name)
+        assert stats[f"by_mode/{name}/episodes"] == int(chosen.sum())
+        assert math.isclose(stats[f"by_mode/{name}/finished_length"], float(steps[chosen].mean()), rel_tol=1e-6)
+        assert math.isclose(stats[f"by_mode/{name}/footsteps_reached"], float(reached[chosen].mean()), abs_tol=1e-6)
+    assert sum(stats[f"by_mode/{m}/episodes"] for m in seen) == stats["episodes"]
+    total = sum(stats[f"by_mode/{m}/footsteps_reached"] * stats[f"by_mode/{m}/episodes"] for m in seen)
+    assert math.isclose(total / stats["episodes"], stats["footsteps_reached"], rel_tol=1e-6)
+    merged = EpisodeCounts.from_batch(data).merge(EpisodeCounts.from_batch(data)).summary(20)
+    assert merged["by_mode/forward/episodes"] == 2 * stats["by_mode/forward/episodes"]

@@ -9,7 +9,10 @@ episodes running at the end), so that the synchronized first episodes of a run, 
 has ended yet, read as their length so far rather than as `max_steps`. Rates (fall, truncation,
 each termination cause), footsteps reached, the return and each reward term's sum over an
 episode (unweighted, like the per-step `reward_terms`: its share of the return is weight x sum)
-are over the episodes that ended.
+are over the episodes that ended. With the plan's mode in the batch (the env's task state), the
+ended episodes' mean length and footsteps reached are also kept per walking mode
+(`by_mode/<mode>/...`): in a run of mixed modes, the standing episodes' footsteps would hide
+whether the forward ones step.
 
 `EpisodeCounts` holds sums, so batches merge (a benchmark averages over a fixed frame window,
 the same for every batch size).
@@ -25,6 +28,7 @@ from tensordict import TensorDictBase
 # Every cause the env publishes under ("termination", name) (footsteps.task.termination):
 # height, self_collision, diverged, tilt (terminated) and step_limit (truncated); each becomes
 # `termination/<name>`, its share of the episodes that ended.
+from footsteps.task.planner import PLAN_MODES
 from footsteps.task.termination import TERMINATION_CAUSES  # noqa: E402
 
 
@@ -40,6 +44,8 @@ class EpisodeCounts:
     reward: float = 0.0  # sum of per-step rewards
     causes: dict[str, int] = field(default_factory=dict)
     term_sums: dict[str, float] = field(default_factory=dict)  # per term: sum over the ended episodes
+    # per walking mode: [ended episodes, sum of their lengths, sum of their footsteps reached]
+    modes: dict[str, list[float]] = field(default_factory=dict)
     running_length: float = math.nan  # mean length so far of the episodes running at the end
     running_footsteps: float = math.nan
 
@@ -71,6 +77,9 @@ class EpisodeCounts:
             for name in TERMINATION_CAUSES:
                 if name in causes.keys():
                     counts.causes[name] = int(causes.get(name).squeeze(-1)[done].sum())
+        mode = nxt.get(("task", "mode"), None)  # the env's task state
+        if mode is not None:
+            counts.modes = _per_mode(mode.reshape(done.shape)[done], steps[done], reached[done])
         last_running = ~done[:, -1]
         if last_running.any():
             counts.running_length = float(steps[:, -1][last_running].float().mean())
@@ -82,7 +91,12 @@ class EpisodeCounts:
         causes = {k: self.causes.get(k, 0) + later.causes.get(k, 0) for k in {*self.causes, *later.causes}}
         names = {*self.term_sums, *later.term_sums}
         terms = {k: self.term_sums.get(k, 0.0) + later.term_sums.get(k, 0.0) for k in names}
+        modes = {
+            m: [a + b for a, b in zip(self.modes.get(m, [0, 0.0, 0.0]), later.modes.get(m, [0, 0.0, 0.0]))]
+            for m in {*self.modes, *later.modes}
+        }
         return EpisodeCounts(
+            modes=modes,
             frames=self.frames + later.frames,
             ended=self.ended + later.ended,
             finished_steps=self.finished_steps + later.finished_steps,
@@ -117,9 +131,22 @@ class EpisodeCounts:
             out["episode_reward"] = self.episode_reward / self.ended
             for name, total in sorted(self.term_sums.items()):
                 out[f"episode_reward_terms/{name}"] = total / self.ended
+            for mode, (ended, steps, footsteps) in sorted(self.modes.items()):
+                out[f"by_mode/{mode}/episodes"] = float(ended)
+                out[f"by_mode/{mode}/finished_length"] = steps / ended
+                out[f"by_mode/{mode}/footsteps_reached"] = footsteps / ended
         else:
             out["footsteps_reached"] = self.running_footsteps
         return out
+
+
+def _per_mode(mode, steps, reached) -> dict[str, list[float]]:
+    """The ended episodes' [count, length sum, footsteps sum] per mode (PLAN_MODES indices)."""
+    out = {}
+    for index in mode.unique().tolist():
+        chosen = mode == index
+        out[PLAN_MODES[index]] = [int(chosen.sum()), float(steps[chosen].float().sum()), float(reached[chosen].sum())]
+    return out
 
 
 def episode_stats(data: TensorDictBase, max_steps: int) -> dict[str, float]:
