@@ -208,7 +208,7 @@ def test_running_mean_std_matches_numpy_over_merged_batches():
 
 def test_observation_norm_follows_its_statistics_through_updates_loads_and_moves():
     """ObservationNorm caches mean and std per change of its statistics: each change (update,
-    load_state_dict, a dtype move) must show at once."""
+    load_state_dict, a write through .data as weight syncs do, a dtype move) must show at once."""
 
     def expected(norm, x):
         mean, var = norm.stats.mean.to(x.dtype), norm.stats.var.to(x.dtype)
@@ -226,6 +226,8 @@ def test_observation_norm_follows_its_statistics_through_updates_loads_and_moves
     torch.testing.assert_close(norm(x), other(x), rtol=0, atol=0)
     assert norm(x).mean() < -5  # the loaded mean of ~10, not the cached one
     torch.testing.assert_close(norm(x.double()), expected(norm, x.double()), rtol=0, atol=0)
+    norm.stats.mean.data.copy_(torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64))  # a collector's weight sync
+    torch.testing.assert_close(norm(x), expected(norm, x), rtol=0, atol=0)
     norm.to(torch.float32)  # the buffers become other tensors
     norm.update(torch.randn(64, 3))
     torch.testing.assert_close(norm(x), expected(norm, x), rtol=0, atol=0)

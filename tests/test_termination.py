@@ -124,20 +124,26 @@ def test_self_collision_pair_set_by_tree_distance():
     np.testing.assert_array_equal(distal, distal.T)
 
 
+def _smoke_rollout(overrides: list[str], steps: int, seed: int):
+    """(config, rollout) of the smoke experiment's env, random actions (no policy), ended envs reset."""
+    from footsteps.rollouts.env import make_env
+    from footsteps.testing import compose_train_config
+
+    cfg = compose_train_config(["experiment=smoke", *overrides])
+    env = make_env(cfg, seed=seed)
+    try:
+        return cfg, env.rollout(steps, break_when_any_done=False)
+    finally:
+        env.close()
+
+
 def test_episode_sums_of_each_reward_term_over_the_ended_episodes():
     """The built env sums each reward term over an episode (RewardSum, reset with it); the batch
     statistics average those sums over the episodes that ended, and at the thesis weights the
     weighted sums add up to the return."""
-    from footsteps.rollouts.env import make_env
-    from footsteps.testing import compose_train_config
     from footsteps.training.loop import episode_metrics
 
-    cfg = compose_train_config(["experiment=smoke", "env.num_envs=2", "env.termination.max_steps=25"])
-    env = make_env(cfg, seed=0)
-    try:
-        data = env.rollout(60, break_when_any_done=False)
-    finally:
-        env.close()
+    cfg, data = _smoke_rollout(["env.num_envs=2", "env.termination.max_steps=25"], steps=60, seed=0)
     nxt = data["next"]
     done = nxt["done"].squeeze(-1)
     assert done.sum() >= 2  # each env ended at least one episode (truncated at 25 steps if not earlier)
@@ -164,23 +170,10 @@ def test_episode_sums_of_each_reward_term_over_the_ended_episodes():
 def test_episode_statistics_per_walking_mode():
     """In a run of mixed modes the ended episodes' length and footsteps are also kept per mode,
     read from the plan's mode in the batch; they add up to the overall numbers."""
-    from footsteps.rollouts.env import make_env
     from footsteps.task.planner import PLAN_MODES
-    from footsteps.testing import compose_train_config
 
-    cfg = compose_train_config(
-        [
-            "experiment=smoke",
-            "env.num_envs=4",
-            "env.termination.max_steps=20",
-            "task.planner.mode_probs={standing: 0.5, forward: 0.5, backward: 0, lateral: 0, curved: 0}",
-        ]
-    )
-    env = make_env(cfg, seed=1)
-    try:
-        data = env.rollout(70, break_when_any_done=False)
-    finally:
-        env.close()
+    mixed = "task.planner.mode_probs={standing: 0.5, forward: 0.5, backward: 0, lateral: 0, curved: 0}"
+    _, data = _smoke_rollout(["env.num_envs=4", "env.termination.max_steps=20", mixed], steps=70, seed=1)
     nxt = data["next"]
     done = nxt["done"].squeeze(-1)
     mode = nxt["task", "mode"].reshape(done.shape)[done]

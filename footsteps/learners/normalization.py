@@ -39,7 +39,7 @@ class ObservationNorm(nn.Module):
         super().__init__()
         self.stats = RunningMeanStd((size,))
         self.enabled, self.clip, self.eps = enabled, clip, eps
-        self._cached: dict = {}  # (ids of mean, var; dtype) -> (mean, var, versions, mean, std in dtype)
+        self._cached: tuple | None = None  # (mean, var as computed from; dtype; mean, std in it)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if not self.enabled:
@@ -50,24 +50,24 @@ class ObservationNorm(nn.Module):
     def _mean_std(self, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
         """The statistics in `dtype`, computed once per change of them: a SAC gradient step
         normalizes 8 batches with the same statistics (actor, critics, target critics, s and s').
-        An entry holds the buffers it was computed from and their in-place version counters:
-        update() and load_state_dict() bump the counters, and .to() or a loss module's parameter
-        swap (TorchRL's losses put their own copies of the buffers in place) bring other
-        tensors, each with an entry of its own."""
+        The cache is checked against the statistics' values, not their identity or version:
+        a collector's weight update writes the buffers through `.data` (no version bump), and a
+        loss module's parameter swap puts other tensors with the same values in place."""
         mean, var = self.stats.mean, self.stats.var
         if torch.compiler.is_compiling():  # no Python-side cache inside a compiled graph
             return mean.to(dtype), torch.sqrt(var.to(dtype) + self.eps)
-        key = (id(mean), id(var), dtype)
-        versions = (mean._version, var._version)
-        entry = self._cached.get(key)
-        # the entry keeps its buffers alive, so an id in a key is never reused by another tensor
-        if entry is None or entry[0] is not mean or entry[1] is not var or entry[2] != versions:
-            if len(self._cached) >= 8:  # stale entries of moved or replaced buffers
-                self._cached.clear()
+        c = self._cached
+        stale = c is None or c[2] != dtype or c[0].device != mean.device
+        if stale or not (torch.equal(c[0], mean) and torch.equal(c[1], var)):
             with torch.inference_mode(False), torch.no_grad():  # plain tensors even if built in inference
-                entry = (mean, var, versions, mean.to(dtype), torch.sqrt(var.to(dtype) + self.eps))
-            self._cached[key] = entry
-        return entry[3], entry[4]
+                c = self._cached = (
+                    mean.clone(),
+                    var.clone(),
+                    dtype,
+                    mean.to(dtype),
+                    torch.sqrt(var.to(dtype) + self.eps),
+                )
+        return c[3], c[4]
 
     def update(self, x: torch.Tensor) -> None:
         if self.enabled:

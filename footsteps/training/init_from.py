@@ -26,7 +26,7 @@ from footsteps.checkpoint import (
     upgrade_checkpoint,
 )
 from footsteps.config import upgrade_saved_config
-from footsteps.training.resume_check import config_differences, show_value, with_current_defaults
+from footsteps.training.resume_check import config_differences, differences_text, with_current_defaults
 
 # Dotted keys (a trailing ".*" covers a whole group) whose values shape or give meaning to the
 # weights: the action map, the decoder, the networks, the observation.
@@ -66,7 +66,7 @@ def check_init_config(saved: dict, new: dict, checkpoint: str | Path) -> None:
     diffs = init_differences(saved, new)
     if not diffs:
         return
-    lines = "\n  ".join(f"{key}: {show_value(old)} -> {show_value(cur)}" for key, old, cur in diffs)
+    lines = differences_text(diffs)
     raise InitFromError(
         f"init_from={checkpoint}: its weights were trained with other settings in {len(diffs)} "
         f"that decide what they mean (checkpoint -> this run):\n  {lines}\n"

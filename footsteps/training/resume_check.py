@@ -81,11 +81,16 @@ class ResumeConfigError(RuntimeError):
     """The run would resume with settings other than those it was trained with."""
 
 
+def differences_text(diffs: list[tuple[str, Any, Any]]) -> str:
+    """One indented "key: old -> new" line per difference (config_differences' tuples)."""
+    return "\n  ".join(f"{key}: {show_value(old)} -> {show_value(cur)}" for key, old, cur in diffs)
+
+
 def check_resume_config(saved: dict, new: dict, checkpoint: str) -> None:
     diffs = config_differences(saved, new)
     if not diffs:
         return
-    lines = "\n  ".join(f"{key}: {show_value(old)} -> {show_value(cur)}" for key, old, cur in diffs)
+    lines = differences_text(diffs)
     raise ResumeConfigError(
         f"refusing to resume {checkpoint}: the config differs from the one it was trained with "
         f"in {len(diffs)} setting{'s' * (len(diffs) > 1)} (saved -> now):\n  {lines}\n"
