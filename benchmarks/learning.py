@@ -546,6 +546,17 @@ def main(argv=None) -> dict:
         }
     json_path, png_path = out / "learning.json", out / "learning.png"
 
+    def _mode_steps(rec: dict) -> str:
+        """Footsteps per ended episode in each walking mode, when the run mixes modes."""
+        per_mode = {
+            k[len("by_mode_") : -len("_footsteps_reached")]: v
+            for k, v in rec.items()
+            if k.startswith("by_mode_") and k.endswith("_footsteps_reached") and v is not None
+        }
+        if len(per_mode) < 2:
+            return ""
+        return "  steps by mode " + " ".join(f"{m} {v:.2f}" for m, v in sorted(per_mode.items()))
+
     def save(_run=None) -> None:
         tmp = json_path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(result, indent=1))
@@ -565,6 +576,7 @@ def main(argv=None) -> dict:
                 )
                 + f"  load {os.getloadavg()[0]:.1f}"
                 + (f"  assist {rec['balance_assist']:.2f}" if rec.get("balance_assist") else "")
+                + _mode_steps(rec)
                 + "".join(
                     f"  eval {mode}: len {e['episode_length']:.1f} steps {e['footsteps_reached']:.2f}"
                     for mode, e in rec.get("eval", {}).items()
