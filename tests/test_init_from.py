@@ -31,6 +31,8 @@ def test_a_run_started_from_a_checkpoint_has_its_weights_and_its_own_frames(tmp_
             "algo.total_frames=256",
             "task.planner.mode_probs={forward: 1.0}",  # what fine-tuning changes
             "algo.actor_lr=1e-4",
+            "algo.gamma=0.9",
+            "algo.target_entropy=-10",
             "seed=3",
             f"init_from={ckpt}",
         ]
@@ -40,8 +42,18 @@ def test_a_run_started_from_a_checkpoint_has_its_weights_and_its_own_frames(tmp_
         for name, value in saved["policy"].items():
             torch.testing.assert_close(trainer.policy.state_dict()[name], value, rtol=0, atol=0)
         learner = trainer.learner
+        settings = {"_value_estimator.gamma", "_target_entropy", "alpha_init"}
         for key, value in saved["learner"]["loss"].items():  # critics, target critics, alpha
-            torch.testing.assert_close(learner.loss.state_dict()[key], value, rtol=0, atol=0)
+            if key not in settings:
+                torch.testing.assert_close(learner.loss.state_dict()[key], value, rtol=0, atol=0)
+        # ... but this run's own settings, which the learner state holds too
+        assert float(learner.loss._value_estimator.gamma) == pytest.approx(0.9)
+        assert float(learner.loss._target_entropy) == -10.0
+        assert learner.optimizers["actor"].param_groups[0]["lr"] == pytest.approx(1e-4)
+        assert saved["learner"]["optimizers"]["actor"]["param_groups"][0]["lr"] != pytest.approx(1e-4)
+        moments = saved["learner"]["optimizers"]["critic"]["state"]
+        assert moments and learner.optimizers["critic"].state_dict()["state"].keys() == moments.keys()
+        assert learner.step_debt == 0.0
         assert trainer.frames == 0 and len(learner.replay) == 0  # its own count, its own buffer
         assert learner.gradient_steps == saved["learner"]["gradient_steps"] > 0
         trainer.train(stop=None)

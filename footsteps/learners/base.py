@@ -11,6 +11,7 @@ from __future__ import annotations
 import abc
 from typing import Any
 
+import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 
@@ -49,6 +50,33 @@ class Learner(abc.ABC):
     @abc.abstractmethod
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what state_dict returned (the trainer has already loaded "policy")."""
+
+    def named_optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        """The learner's optimizers by name (their hyperparameters are this run's settings)."""
+        return {}
+
+    def settings_state(self) -> dict[str, torch.Tensor]:
+        """Tensors in state_dict() that hold settings of this run's config rather than learned
+        state (a loss module's gamma, a target entropy): load_weights keeps them."""
+        return {}
+
+    def load_weights(self, state: dict[str, Any]) -> None:
+        """Another run's learned state for a fresh run (init_from): load_state_dict(state), then
+        this run's own settings back: each optimizer's hyperparameters (lr, betas, ...) and the
+        tensors of settings_state(). A checkpoint's learner state holds both, and a fine-tuning
+        run may change the settings (a gamma, a learning rate) but not be overruled by them."""
+        groups = {
+            name: [{k: v for k, v in g.items() if k != "params"} for g in opt.param_groups]
+            for name, opt in self.named_optimizers().items()
+        }
+        settings = {name: t.detach().clone() for name, t in self.settings_state().items()}
+        self.load_state_dict(state)
+        for name, opt in self.named_optimizers().items():
+            for group, own in zip(opt.param_groups, groups[name]):
+                group.update(own)
+        with torch.no_grad():
+            for name, t in self.settings_state().items():
+                t.copy_(settings[name])
 
     def save_files(self, folder) -> None:  # noqa: B027 - optional hook
         """Write large state (a replay buffer) beside the checkpoint in `folder`, atomically,

@@ -1,9 +1,11 @@
 """A fresh run that starts from another run's weights (`init_from=<checkpoint.pt>`): fine-tuning.
 
 For example forward plans from a policy that already stands (docs/learning.md, seventh
-session). What is taken from the checkpoint: the policy and the learner's state (its networks,
-target networks, optimizers, temperature, observation statistics, counters). What is not: the
-replay buffer, the frame and update counts, the random streams and the balance assist level;
+session). What is taken from the checkpoint: the policy and the learner's learned state (its
+networks, target networks, optimizer moments, temperature, observation statistics). What is
+not: this run's settings that the learner state also holds (the optimizers' learning rates and
+betas, a loss's gamma and target entropy: Learner.load_weights keeps them), the replay buffer,
+the frame and update counts, the random streams and the balance assist level;
 the run counts its own frames from 0, so a curve's frames are those of this run alone (a
 report adds the checkpoint's, `frames_before`, which is logged).
 
@@ -93,5 +95,5 @@ def apply_init_state(policy, learner, state: dict, path: str | Path) -> int:
     load_state_checked(policy, state["policy"], "the policy", path)
     learner_state = checkpoint_entry(state, path, "learner", kind=dict)
     with checked_load(f"the {state.get('algo', 'ppo')} learner's state", path):
-        learner.load_state_dict(learner_state)
+        learner.load_weights(learner_state)  # this run's own lr, gamma, ... stay
     return int(state["frames"])

@@ -211,6 +211,9 @@ class PPOLearner(Learner):
         self.load_state_dict(state)
         self.return_norm.returns = state["returns"]
 
+    def named_optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {"policy_and_critic": self.optimizer}
+
     def state_dict(self) -> dict:
         return {
             "critic": self.critic.state_dict(),

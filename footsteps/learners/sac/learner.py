@@ -38,6 +38,8 @@ from footsteps.learners.sac.replay import Replay
 from footsteps.learners.sac.target_update import ForeachSoftUpdate
 
 VARIANTS = ("sac", "crossq")
+# The loss state entries that are settings of the run (algo.gamma, target_entropy, init_alpha).
+LOSS_SETTINGS = ("_value_estimator.gamma", "_target_entropy", "alpha_init")
 
 
 def skip_missing_pandas_lookup() -> None:
@@ -342,6 +344,19 @@ class SACLearner(Learner):
         metrics["train/replay_size"] = float(len(self.replay))
         metrics["train/gradient_steps"] = float(self.gradient_steps)
         return metrics
+
+    def named_optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return dict(self.optimizers)
+
+    def settings_state(self) -> dict[str, torch.Tensor]:
+        """The loss module's buffers that hold algo settings: gamma, the target entropy, the
+        initial temperature (log_alpha itself is learned)."""
+        buffers = self.loss.state_dict(keep_vars=True)  # the tensors themselves, not copies
+        return {key: buffers[key] for key in LOSS_SETTINGS if key in buffers}
+
+    def load_weights(self, state: dict[str, Any]) -> None:
+        super().load_weights(state)
+        self.step_debt = 0.0  # gradient steps the other run owed its own replay buffer
 
     def state_dict(self) -> dict[str, Any]:
         return {
