@@ -214,3 +214,22 @@ def test_the_value_check_benchmark_compares_critics_with_returns(tmp_path):
     for row in rows:
         assert len(row["q"]) == 2 and all(math.isfinite(q) for q in row["q"])
         assert row["return"] > 0 and "grf" in row["terms"]
+
+
+def test_the_fall_diagnosis_benchmark_reads_a_checkpoint_per_mode(tmp_path):
+    import importlib.util
+    import math
+
+    from footsteps.train import run_training
+
+    run_dir = tmp_path / "run"
+    run_training(make_config([*SMALL, "algo.total_frames=256"]), run_dir)
+    spec = importlib.util.spec_from_file_location("fall_diagnosis", ROOT / "benchmarks" / "fall_diagnosis.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rows = bench.main([str(checkpoint_path(run_dir)), "--modes", "forward", "standing", "--episodes", "2"])
+    forward, standing = rows
+    assert forward["mode"] == "forward" and len(forward["length"]) == 2 and min(forward["length"]) > 0
+    assert all(math.isfinite(x) for x in forward["root_along_plan"])  # a forward plan has a direction
+    assert all(math.isnan(x) for x in standing["root_along_plan"])  # a standing plan has none
+    assert all(0.0 <= x <= 1.0 for x in forward["foot_off_ground"]) and "step" in forward["terms"]
