@@ -198,18 +198,25 @@ def test_a_sigkilled_sac_run_resumes_with_a_monotonic_history(tmp_path):
     assert final["learner"]["replay"]["file"] in replays
 
 
-def test_the_value_check_benchmark_compares_critics_with_returns(tmp_path):
+def _benchmark_on_a_smoke_checkpoint(tmp_path, name: str):
+    """(the module benchmarks/<name>.py, the checkpoint of a 256-frame smoke SAC run)."""
     import importlib.util
-    import math
 
     from footsteps.train import run_training
 
     run_dir = tmp_path / "run"
     run_training(make_config([*SMALL, "algo.total_frames=256"]), run_dir)
-    spec = importlib.util.spec_from_file_location("sac_value_check", ROOT / "benchmarks" / "sac_value_check.py")
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    rows = bench.main([str(checkpoint_path(run_dir)), "--envs", "2", "--steps", "20"])
+    return bench, str(checkpoint_path(run_dir))
+
+
+def test_the_value_check_benchmark_compares_critics_with_returns(tmp_path):
+    import math
+
+    bench, ckpt = _benchmark_on_a_smoke_checkpoint(tmp_path, "sac_value_check")
+    rows = bench.main([ckpt, "--envs", "2", "--steps", "20"])
     assert [row["mode"] for row in rows] == ["random", "deterministic"]
     for row in rows:
         assert len(row["q"]) == 2 and all(math.isfinite(q) for q in row["q"])
@@ -217,17 +224,10 @@ def test_the_value_check_benchmark_compares_critics_with_returns(tmp_path):
 
 
 def test_the_fall_diagnosis_benchmark_reads_a_checkpoint_per_mode(tmp_path):
-    import importlib.util
     import math
 
-    from footsteps.train import run_training
-
-    run_dir = tmp_path / "run"
-    run_training(make_config([*SMALL, "algo.total_frames=256"]), run_dir)
-    spec = importlib.util.spec_from_file_location("fall_diagnosis", ROOT / "benchmarks" / "fall_diagnosis.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    rows = bench.main([str(checkpoint_path(run_dir)), "--modes", "forward", "standing", "--episodes", "2"])
+    bench, ckpt = _benchmark_on_a_smoke_checkpoint(tmp_path, "fall_diagnosis")
+    rows = bench.main([ckpt, "--modes", "forward", "standing", "--episodes", "2"])
     forward, standing = rows
     assert forward["mode"] == "forward" and len(forward["length"]) == 2 and min(forward["length"]) > 0
     assert all(math.isfinite(x) for x in forward["root_along_plan"])  # a forward plan has a direction

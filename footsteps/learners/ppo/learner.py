@@ -89,22 +89,18 @@ class PPOLearner(Learner):
                 if stop:
                     return None
                 minibatch = flat[idx]
-                if kl_stopped:  # kl_stop_scope=policy: the value function goes on alone
-                    self._value_step(minibatch, stats)
-                    value_steps += 1
-                    continue
-                if algo.target_kl is not None:
+                if not kl_stopped and algo.target_kl is not None:
                     # As SB3: skip the step on a minibatch the policy has already moved too far on.
                     kl = self.exact_kl(minibatch)
                     kl_sum, kl_tests = kl_sum + kl, kl_tests + 1
                     self.tested_kls.append(kl)
-                    if kl > 1.5 * algo.target_kl:
-                        kl_stopped = True
-                        if value_only_after_stop:
-                            self._value_step(minibatch, stats)
-                            value_steps += 1
-                            continue
+                    kl_stopped = kl > 1.5 * algo.target_kl
+                if kl_stopped:
+                    if not value_only_after_stop:
                         break
+                    self._value_step(minibatch, stats)  # kl_stop_scope=policy: the value function alone
+                    value_steps += 1
+                    continue
                 self._step(minibatch, stats)
                 steps += 1
             if kl_stopped and not value_only_after_stop:
@@ -125,12 +121,12 @@ class PPOLearner(Learner):
     def _value_step(self, minibatch: TensorDictBase, stats: dict) -> None:
         """One Adam step on the value loss alone (kl_stop_scope=policy, after the KL stop): the
         policy's parameters get no gradient, so Adam leaves them (and their moments) as they are."""
-        out = self.loss(minibatch)
+        loss = self.loss.loss_critic(minibatch)[0].mean()  # the critic only: no actor forward
         self.optimizer.zero_grad(set_to_none=True)
-        out["loss_critic"].backward()
+        loss.backward()
         torch.nn.utils.clip_grad_norm_(self.loss.parameters(), self.cfg.algo.max_grad_norm)
         self.optimizer.step()
-        stats["value_only"] = stats.get("value_only", 0.0) + float(out["loss_critic"].detach())
+        stats["value_only"] = stats.get("value_only", 0.0) + float(loss.detach())
 
     def _step(self, minibatch: TensorDictBase, stats: dict) -> None:
         """One Adam step on the clipped objective, the value loss, and the optional entropy and
