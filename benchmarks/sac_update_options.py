@@ -3,10 +3,13 @@ floor (benchmarks/sac_floor.py), in interleaved rounds so that drifting load hit
 
 Each contender is a SACLearner built by make_learner over the real env (make_env, arch=simple:
 observation 243, action 56) at the given overrides, its buffer filled with random transitions;
-one timed step = sample a batch + SACLearner.gradient_step. The floor's step includes no sampling
-(its batch is fixed), so the ratio is slightly conservative.
+one timed step = its share of a batch draw (SACLearner.update draws SAMPLE_CHUNK batches at
+once) + SACLearner.gradient_step. The floor's step includes no sampling (its batch is fixed),
+so the ratio is slightly conservative. `--previous` adds the sac.yaml defaults as they were
+before critic_loop.py: TorchRL's own pseudo-vmap loop and one draw per step.
 
     python benchmarks/sac_update_options.py                     # ~2 min on 2 cores
+    python benchmarks/sac_update_options.py --options "sac.yaml (loop, fused)" --previous --rounds 8
     python benchmarks/sac_update_options.py --threads 1 2 --steps 20 --rounds 5
 """
 
@@ -29,13 +32,12 @@ for p in (ROOT, ROOT / "benchmarks"):
 import torch  # noqa: E402
 from sac_floor import PlainSAC, random_batch  # noqa: E402
 
-OPTIONS = {
-    "default (vmap)": [],
-    "no vmap (loop)": ["algo.critic_vmap=false"],
-    "fused adam": ["algo.fused_adam=true"],
+OPTIONS = {  # each beside conf/algo/sac.yaml's other values
+    "sac.yaml (loop, fused)": [],
+    "torch.vmap critics": ["algo.critic_vmap=true"],
+    "plain Adam": ["algo.fused_adam=false"],
     "compile": ["algo.compile=true"],
     "policy_delay 2": ["algo.policy_delay=2"],
-    "layernorm critic": ["algo.critic_type=layernorm"],
     "mlp critic": ["algo.critic_type=mlp"],
 }
 
@@ -85,8 +87,13 @@ def fill(learner, n: int) -> None:
 
 
 class LearnerStep:
-    def __init__(self, name, overrides, env_cache):
+    """One SACLearner gradient step on a batch from its buffer, drawn as SACLearner.update draws
+    them (SAMPLE_CHUNK batches at a time); `previous=True`: as before this session's changes,
+    TorchRL's own pseudo-vmap loop over the critics and one draw per step."""
+
+    def __init__(self, name, overrides, env_cache, previous: bool = False):
         from footsteps.learners import make_learner
+        from footsteps.learners.sac.learner import SAMPLE_CHUNK
         from footsteps.rollouts.env import make_env
 
         self.name = name
@@ -97,9 +104,14 @@ class LearnerStep:
         fill(self.learner, 10_000)
         self.sizes = (cfg.algo.batch_size, cfg.algo.hidden_sizes, cfg.algo.critic_hidden_sizes, cfg.algo.num_critics)
         self.layernorm = cfg.algo.critic_type == "layernorm"
+        self.chunk, self.batches = (1 if previous else SAMPLE_CHUNK), []
+        if previous and self.learner.loss.deactivate_vmap:
+            type(self.learner.loss).__mro__[1]._make_vmap(self.learner.loss)  # TorchRL's loss class
 
     def __call__(self):
-        self.learner.gradient_step(self.learner.replay.sample())
+        if not self.batches:
+            self.batches = self.learner.replay.sample_batches(self.chunk)
+        self.learner.gradient_step(self.batches.pop())
 
 
 class FloorStep:
@@ -127,6 +139,11 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=20, help="timed steps per contender per round")
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--batch-size", type=int, nargs="+", default=[256])
+    p.add_argument(
+        "--previous",
+        action="store_true",
+        help="also time the sac.yaml defaults with TorchRL's pseudo-vmap loop and one draw per step",
+    )
     args = p.parse_args(argv)
     print(f"load average at start {os.getloadavg()[0]:.2f}; torch {torch.__version__}")
     env_cache = {}
@@ -134,10 +151,15 @@ def main(argv=None):
         torch.set_num_threads(threads)
         for bs in args.batch_size:
             contenders = [LearnerStep(n, [*OPTIONS[n], f"algo.batch_size={bs}"], env_cache) for n in args.options]
+            if args.previous:
+                contenders.append(
+                    LearnerStep("previous loop + draws", [f"algo.batch_size={bs}"], env_cache, previous=True)
+                )
             contenders += [
                 FloorStep(contenders[0].sizes),
                 FloorStep(contenders[0].sizes, fused=True),
                 FloorStep(contenders[0].sizes, layernorm=True),
+                FloorStep(contenders[0].sizes, fused=True, layernorm=True),
             ]
             for c in contenders:  # warm-up (and compilation)
                 t = time.perf_counter()
@@ -148,11 +170,15 @@ def main(argv=None):
             for _ in range(args.rounds):
                 for c in contenders:
                     times[c.name].append(time_steps(c, args.steps))
-            floor = statistics.median(times["plain PyTorch floor"])
+            # the floor of the same critic type (train_throughput.py's: plain Adam, LayerNorm
+            # when the critics have it)
+            floor_name = "plain PyTorch floor" + (" LN" if contenders[0].layernorm else "")
+            floor = statistics.median(times[floor_name])
             print(
                 f"\n{threads} thread(s), batch {bs}, actor {contenders[0].sizes[1]}, critics "
                 f"{contenders[0].sizes[3]} x {contenders[0].sizes[2]}"
             )
+            print(f"ratios against: {floor_name}")
             print(f"{'contender':<24} {'ms/step':>8} {'steps/s':>8} {'floor/ours':>10} {'warm-up s':>9}")
             for c in contenders:
                 ms = statistics.median(times[c.name]) * 1e3

@@ -125,7 +125,7 @@ class SACConfig(AlgoConfig):
     reward_scale: float = MISSING  # rewards are multiplied by this in the critic's target
     compile: bool = MISSING  # torch.compile the gradient step
     fused_adam: bool = MISSING
-    critic_vmap: bool = MISSING  # the critic ensemble through torch.vmap (false: a Python loop)
+    critic_vmap: bool = MISSING  # the critic ensemble through torch.vmap (false: learners/sac/critic_loop.py)
     adam_beta1: float = MISSING  # Adam's first-moment decay, all networks (CrossQ: 0.5)
     renorm_momentum: float = MISSING  # critic_type=batchrenorm: running statistics' momentum
     renorm_warmup_steps: int = MISSING  # batchrenorm: gradient steps of plain batch norm first

@@ -598,6 +598,45 @@ def test_a_replay_file_holds_the_valid_part_only(tmp_path):
     assert path.stat().st_size < 100_000, path.stat().st_size
 
 
+@pytest.mark.parametrize("variant,critic", [("sac", "layernorm"), ("sac", "simba"), ("crossq", "batchrenorm")])
+def test_the_critic_loop_computes_what_torchrls_pseudo_vmap_does(variant, critic):
+    """critic_loop.CriticLoop (algo.critic_vmap=false) against TorchRL's own loop over the
+    ensemble (the loss's parent _make_vmap with deactivate_vmap): three gradient steps from the
+    same state on the same batches give the same losses, the same parameters (so the same
+    gradients) and, for CrossQ, the same batch-renorm statistics."""
+    from torchrl.objectives import CrossQLoss, SACLoss
+
+    overrides = [f"algo.variant={variant}", f"algo.critic_type={critic}", "algo.critic_vmap=false"]
+    if variant == "crossq":
+        overrides.append("algo.renorm_warmup_steps=1")
+    ours, _, _ = learner_for(*overrides)
+    ref, _, _ = learner_for(*overrides)
+    ref.load_state_dict(ours.state_dict())
+    (SACLoss if variant == "sac" else CrossQLoss)._make_vmap(ref.loss)  # TorchRL's pseudo-vmap
+    assert type(ref.loss._vmap_qnetworkN0) is not type(ours.loss._vmap_qnetworkN0)
+    for step in range(3):
+        batch = random_batch(64, seed=step)
+        torch.manual_seed(step)
+        out = ours.gradient_step(batch.clone())
+        torch.manual_seed(step)
+        out_ref = ref.gradient_step(batch.clone())
+        for key in ("critic", "actor", "alpha_loss"):
+            torch.testing.assert_close(out[key], out_ref[key], rtol=1e-5, atol=1e-6)
+    theirs = ref.loss.state_dict()
+    for key, value in ours.loss.state_dict().items():
+        torch.testing.assert_close(value, theirs[key], rtol=1e-5, atol=1e-6, msg=key)
+
+
+def test_sample_batches_draws_full_batches_of_stored_transitions():
+    learner, _, _ = learner_for("algo.batch_size=8")
+    learner.replay.extend(random_batch(40))
+    stored = learner.replay.buffer._storage._storage[:40].get("observation")[:, 0]
+    batches = learner.replay.sample_batches(5)
+    assert [b.batch_size for b in batches] == [torch.Size([8])] * 5
+    drawn = torch.cat([b.get("observation")[:, 0] for b in batches])
+    assert torch.isin(drawn, stored).all() and len(drawn.unique()) > 8
+
+
 @pytest.mark.parametrize("smooth", [False, True])
 def test_batch_renorm_computes_what_torchrls_does_with_the_counter_clamped(smooth):
     """models.BatchRenorm's training path (its own variance, for speed) against TorchRL's

@@ -28,7 +28,7 @@ max_grad_norm: null
 reward_scale: 1.0
 compile: false
 fused_adam: true         # measured: part of the fastest update here (benchmarks/README.md)
-critic_vmap: false       # a loop over the critics: faster than torch.vmap for 2 critics on CPU (benchmarks/README.md)
+critic_vmap: false       # a plain loop over the critics (learners/sac/critic_loop.py): faster than torch.vmap for 2 critics on CPU (benchmarks/README.md)
 adam_beta1: 0.9          # CrossQ's paper: 0.5
 renorm_momentum: 0.01    # critic_type=batchrenorm (CrossQ): running statistics' momentum
 renorm_warmup_steps: 100000  # batchrenorm: plain batch norm for this many gradient steps first

@@ -3,7 +3,8 @@
 One `update(batch, stop)` per collected batch: the batch goes into the replay buffer (raw
 observations), the observation statistics take it in, and then, once `warmup_frames` have been
 collected, utd_ratio gradient steps per collected frame follow (the fraction carries over to the
-next batch). A gradient step samples `batch_size` transitions and computes
+next batch). Their batches are drawn SAMPLE_CHUNK at a time (one uniform draw, split). A
+gradient step takes `batch_size` transitions and computes
 
   critic  SACLoss.qvalue_v2_loss (target critics, min over the ensemble, minus alpha log pi) or
           CrossQLoss.qvalue_loss (no target critics: the current and next state-action batches go
@@ -13,8 +14,9 @@ next batch). A gradient step samples `batch_size` transitions and computes
           mirror-symmetry loss (footsteps.learners.mirror) of its deterministic action when
           mirror_coef > 0 (arch=simple: the actor's own joint targets);
 
-then one backward pass through their sum and each network's optimizer, and (sac only) SoftUpdate,
-target <- (1 - tau) target + tau critic (in one foreach call: target_update.py).
+with the critic ensemble evaluated by critic_loop.CriticLoop (a plain loop; torch.vmap with
+algo.critic_vmap=true), then one backward pass through their sum and each network's optimizer,
+and (sac only) SoftUpdate, target <- (1 - tau) target + tau critic (in one foreach call: target_update.py).
 
 Bootstrapping is masked by ("next", "terminated") (a fall), never by "done": a truncated episode
 (the step limit) bootstraps from its last state, as TorchRL's TD(0) estimator does with these keys.
@@ -34,10 +36,12 @@ import footsteps.learners.sac.models as models
 from footsteps.learners.action_space import checked_action_spec
 from footsteps.learners.base import Learner
 from footsteps.learners.mirror import MirrorLoss, make_mirror_loss
+from footsteps.learners.sac.critic_loop import LoopedCrossQLoss, LoopedSACLoss
 from footsteps.learners.sac.replay import Replay
 from footsteps.learners.sac.target_update import ForeachSoftUpdate
 
 VARIANTS = ("sac", "crossq")
+SAMPLE_CHUNK = 16  # gradient steps whose batches are drawn from the buffer at once (4,096 transitions)
 # The loss state entries that are settings of the run (algo.gamma, target_entropy, init_alpha).
 LOSS_SETTINGS = ("_value_estimator.gamma", "_target_entropy", "alpha_init")
 
@@ -210,10 +214,11 @@ class SACLearner(Learner):
             action_spec=spec,
             deactivate_vmap=not algo.critic_vmap,
         )
+        # critic_vmap=false: TorchRL's losses with the ensemble as a plain loop (critic_loop.py)
         if algo.variant == "sac":
-            loss = SACLoss(self.actor, critics, delay_qvalue=True, **common)
+            loss = LoopedSACLoss(self.actor, critics, delay_qvalue=True, **common)
         else:
-            loss = CrossQLoss(self.actor, critics, **common)
+            loss = LoopedCrossQLoss(self.actor, critics, **common)
         loss.make_value_estimator(gamma=algo.gamma)
         loss.to(self.device)
         return loss
@@ -327,12 +332,14 @@ class SACLearner(Learner):
             owed = self.step_debt + algo.utd_ratio * frames
             steps = int(math.floor(owed + 1e-9))
             self.step_debt = owed - steps
-            done, logs = 0, []
+            done, logs, batches = 0, [], []
             start = time.perf_counter()
             for _ in range(steps):
                 if stop:
                     break
-                logs.append(self.gradient_step(self.replay.sample()))
+                if not batches:
+                    batches = self.replay.sample_batches(min(SAMPLE_CHUNK, steps - done))
+                logs.append(self.gradient_step(batches.pop()))
                 done += 1
             elapsed = time.perf_counter() - start
             self.step_debt += steps - done

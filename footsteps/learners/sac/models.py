@@ -158,8 +158,12 @@ class QNet(nn.Module):
         self.norm = SharedNorm(norm)
         self.net = net
 
+    def inputs(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The critic network's input: the normalized observation and the raw action."""
+        return torch.cat([self.norm(observation), action], dim=-1)
+
     def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([self.norm(observation), action], dim=-1))
+        return self.net(self.inputs(observation, action))
 
 
 def action_box(action_spec) -> tuple[torch.Tensor, torch.Tensor]:
