@@ -1,7 +1,7 @@
 # @package _global_
 # SAC on a CPU budget (footsteps/learners/sac/; docs/learning.md): arch=simple around the stand
 # pose as experiment=fast, a LayerNorm twin critic, 0.25 gradient steps per frame at batch 256
-# (about 26 ms each on one core: ~120 frames/s end to end on 2 cores), a small initial
+# (about 21-24 ms each on one core: ~140 frames/s end to end on 2 cores), a small initial
 # temperature for rewards of ~0.7 per step, and the target entropy at half the action dims
 # (SimBa's settings), and gamma 0.95: at 0.99 the critics overestimated 3-3.6x and the policy
 # got worse than the stand pose (docs/learning.md, fifth session).
