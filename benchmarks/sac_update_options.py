@@ -106,7 +106,10 @@ class LearnerStep:
         self.layernorm = cfg.algo.critic_type == "layernorm"
         self.chunk, self.batches = (1 if previous else SAMPLE_CHUNK), []
         if previous and self.learner.loss.deactivate_vmap:
-            type(self.learner.loss).__mro__[1]._make_vmap(self.learner.loss)  # TorchRL's loss class
+            from torchrl.objectives import CrossQLoss, SACLoss
+
+            torchrl_loss = CrossQLoss if isinstance(self.learner.loss, CrossQLoss) else SACLoss
+            torchrl_loss._make_vmap(self.learner.loss)  # TorchRL's own pseudo-vmap loop
 
     def __call__(self):
         if not self.batches:

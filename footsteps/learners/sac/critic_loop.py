@@ -47,19 +47,18 @@ class CriticLoop:
         return TensorDict({self.out_key: torch.stack(values)}, batch_size=[self.num, *td.batch_size], device=td.device)
 
 
-class LoopedSACLoss(SACLoss):
+class _CriticLoopVmap:
+    """A loss mixin: with deactivate_vmap, the ensemble's evaluation is CriticLoop."""
+
+    def _make_vmap(self):
+        super()._make_vmap()
+        if self.deactivate_vmap:
+            self._vmap_qnetworkN0 = CriticLoop(self.qvalue_network, self.num_qvalue_nets)
+
+
+class LoopedSACLoss(_CriticLoopVmap, SACLoss):
     """TorchRL's SACLoss whose critic ensemble, with deactivate_vmap, runs through CriticLoop."""
 
-    def _make_vmap(self):
-        super()._make_vmap()
-        if self.deactivate_vmap:
-            self._vmap_qnetworkN0 = CriticLoop(self.qvalue_network, self.num_qvalue_nets)
 
-
-class LoopedCrossQLoss(CrossQLoss):
+class LoopedCrossQLoss(_CriticLoopVmap, CrossQLoss):
     """TorchRL's CrossQLoss whose critic ensemble, with deactivate_vmap, runs through CriticLoop."""
-
-    def _make_vmap(self):
-        super()._make_vmap()
-        if self.deactivate_vmap:
-            self._vmap_qnetworkN0 = CriticLoop(self.qvalue_network, self.num_qvalue_nets)

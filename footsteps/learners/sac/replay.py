@@ -53,7 +53,7 @@ class Replay:
         self._saved: str | None = None  # the file the last save wrote (or load read)
 
     def _new_buffer(self) -> TensorDictReplayBuffer:
-        # no batch_size here: sample() and sample_batches() give theirs (TorchRL warns when a
+        # no batch_size here: sample_batches() gives its own (TorchRL warns when a
         # sample's size differs from the constructor's)
         return TensorDictReplayBuffer(storage=LazyTensorStorage(self.size, device=self.device))
 
@@ -69,12 +69,9 @@ class Replay:
         self.buffer.extend(flat)
         return flat.numel()
 
-    def sample(self) -> TensorDictBase:
-        return self.buffer.sample(self.batch_size)
-
     def sample_batches(self, count: int) -> list[TensorDictBase]:
         """`count` batches of batch_size transitions, split from one draw of count x batch_size:
-        the same uniform sampling with replacement as `count` calls of sample(), with the
+        the same uniform sampling with replacement as `count` draws of batch_size, with the
         buffer's per-call bookkeeping paid once (~0.4 ms of a ~25 ms gradient step here)."""
         return list(self.buffer.sample(self.batch_size * count).split(self.batch_size))
 
