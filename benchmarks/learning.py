@@ -309,8 +309,11 @@ def plot(result: dict, path: Path) -> None:
         assisted = [bool(r.get("balance_assist")) for r in rec]
         # dashed while the balance assist helped, up to the first unassisted record
         dashed = [a or (i > 0 and assisted[i - 1]) for i, a in enumerate(assisted)]
+        split_modes = _training_modes(rec)
         for ax, (key, label) in zip(axes, panels):
             values = [_num(r.get(key)) for r in rec]
+            if key == "footsteps_reached" and split_modes:
+                values = [math.nan] * len(rec)  # drawn per mode below
             (line,) = ax.plot(
                 frames,
                 [math.nan if a else v for v, a in zip(values, assisted)],
@@ -320,20 +323,17 @@ def plot(result: dict, path: Path) -> None:
                 ax.plot(frames, [v if d else math.nan for v, d in zip(values, dashed)], ls="--", color=line.get_color())
             ax.set_xlabel("frames [M]")
             ax.set_title(label, fontsize=10)
-        evals = [(r["frames"] / 1e6, r["eval"]) for r in rec if r.get("eval")]
-        for ax, key in ((axes[0], "episode_length"), (axes[2], "footsteps_reached")):
-            points = [(f, statistics.fmean(_num(e[key]) for e in ev.values())) for f, ev in evals]
-            if points:  # the unassisted deterministic evaluation (--eval-every)
-                ax.plot(*zip(*points), ls="none", marker="o", ms=4, mfc="none", color=line.get_color())
+        _plot_training_footsteps_by_mode(axes[2], rec, frames, line.get_color())
+        # the unassisted deterministic evaluations (--eval-every), one marker per mode: a mean over
+        # modes would let the standing episodes' length hide the forward ones'
+        for mode in _evaluated_modes(rec):
+            marker = dict(ls="none", marker=_MODE_MARKERS.get(mode, "o"), ms=4, mfc="none", color=line.get_color())
+            axes[0].plot(*_eval_points(rec, mode, "episode_length", "frames", 1e6), **marker)
+            if mode in _footstep_modes(_evaluated_modes(rec)):
+                axes[2].plot(*_eval_points(rec, mode, "footsteps_reached", "frames", 1e6), **marker)
+            wall_ax.plot(*_eval_points(rec, mode, "episode_length", "wall_s", 3600), **marker)
         hours = [r["wall_s"] / 3600 for r in rec]
         wall_ax.plot(hours, [_num(r.get("episode_length")) for r in rec], color=line.get_color())
-        wall_evals = [
-            (r["wall_s"] / 3600, statistics.fmean(_num(e["episode_length"]) for e in r["eval"].values()))
-            for r in rec
-            if r.get("eval")
-        ]
-        if wall_evals:
-            wall_ax.plot(*zip(*wall_evals), ls="none", marker="o", ms=4, mfc="none", color=line.get_color())
     wall_ax.set_xlabel("wall time [h] (evaluations excluded)")
     wall_ax.set_title("mean episode length [steps] at equal wall time", fontsize=10)
     for level in LENGTH_THRESHOLDS:
@@ -345,15 +345,56 @@ def plot(result: dict, path: Path) -> None:
     legend_rows = -(-len(result["runs"]) // columns)
     helped = any(r.get("balance_assist") for run in result["runs"] for r in run["records"])
     evaluated = any(r.get("eval") for run in result["runs"] for r in run["records"])
+    modes = sorted({m for run in result["runs"] for m in _evaluated_modes(run["records"])})
+    marker_key = ", ".join(f"{_MODE_MARKERS.get(m, 'o')} {m}" for m in modes)
     fig.suptitle(
         f"{result['arch']}, modes: {result['modes'] or 'recipe default'}"
         + (" (dashed: with the balance assist)" if helped else "")
-        + (" (o: evaluated without it, deterministic)" if evaluated else ""),
+        + (f" (markers, evaluated unassisted, deterministic: {marker_key})" if evaluated else ""),
         fontsize=10,
     )
     fig.tight_layout(rect=(0, 0.06 * legend_rows + 0.02, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+_MODE_MARKERS = {"standing": "o", "forward": "^", "backward": "v", "lateral": "s", "curved": "D", "stairs": "P"}
+
+
+def _evaluated_modes(records: list[dict]) -> list[str]:
+    return sorted({mode for r in records for mode in (r.get("eval") or {})})
+
+
+def _eval_points(records: list[dict], mode: str, key: str, x_key: str, x_unit: float) -> tuple[list, list]:
+    points = [(r[x_key] / x_unit, _num(r["eval"][mode][key])) for r in records if mode in (r.get("eval") or {})]
+    return tuple(map(list, zip(*points))) if points else ([], [])
+
+
+def _training_modes(records: list[dict]) -> list[str]:
+    """The modes with their own training footsteps counts, where a run mixes two or more."""
+    suffix = "_footsteps_reached"
+    modes = {
+        k[len("by_mode_") : -len(suffix)] for r in records for k in r if k.startswith("by_mode_") and k.endswith(suffix)
+    }
+    return sorted(modes) if len(modes) >= 2 else []
+
+
+def _footstep_modes(modes: list[str]) -> list[str]:
+    """The modes whose footsteps count is drawn: standing's (one footstep reached again and
+    again, up to the plan's length) is left out beside a walking mode, whose scale it would hide."""
+    walking = [m for m in modes if m != "standing"]
+    return walking or modes
+
+
+def _plot_training_footsteps_by_mode(ax, records: list[dict], frames: list[float], color) -> None:
+    """Training footsteps reached, one curve per mode where a run mixes modes: a standing
+    episode reaches the same footstep again and again, and its count would hide walking's."""
+    for mode in _footstep_modes(_training_modes(records)):
+        values = [_num(r.get(f"by_mode_{mode}_footsteps_reached")) for r in records]
+        ax.plot(frames, values, lw=1, color=color)
+        last = next(((f, v) for f, v in zip(reversed(frames), reversed(values)) if not math.isnan(v)), None)
+        if last:
+            ax.annotate(mode, last, fontsize=6, color=color, xytext=(2, 0), textcoords="offset points")
 
 
 def print_thresholds(result: dict) -> None:
