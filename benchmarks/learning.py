@@ -465,7 +465,46 @@ def markdown_table(paths: list[Path]) -> str:
                 f"{last['wall_s']:.0f} | "
                 f"{last['episode_length']:.1f} | " + " | ".join(cells) + " |"
             )
-    return "\n".join(lines) + "\n\n" + equal_wall_table(paths)
+    evaluations = [evaluation_table(result, run) for result, run in _runs(paths)]
+    return "\n\n".join(["\n".join(lines), equal_wall_table(paths), *filter(None, evaluations)])
+
+
+def _runs(paths: list[Path]) -> list[tuple[dict, dict]]:
+    results = [json.loads(Path(p).read_text()) for p in paths]
+    return [(result, run) for result in results for run in result["runs"]]
+
+
+def _eval_summary(evaluation: dict) -> str:
+    """One evaluation's modes: length in steps, and footsteps reached where the mode walks."""
+    return "; ".join(
+        f"{mode} {e['episode_length']:.1f}"
+        + ("" if mode == "standing" else f", {e['footsteps_reached']:.2f} footsteps")
+        for mode, e in evaluation.items()
+    )
+
+
+def evaluation_table(result: dict, run: dict) -> str:
+    """A run's unassisted deterministic evaluations (--eval-every), one row per mode and
+    measure, one column per evaluation; empty where it has none."""
+    evaluated = [r for r in run["records"] if r.get("eval")]
+    if not evaluated:
+        return ""
+    lines = [
+        f"Evaluations of {run_label(result, run)} (deterministic, unassisted):",
+        "",
+        "| frames | " + " | ".join(f"{r['frames']:,}" for r in evaluated) + " |",
+        "|---" * (1 + len(evaluated)) + "|",
+    ]
+    for mode in _evaluated_modes(evaluated):
+        keys = ("episode_length",) if mode == "standing" else ("episode_length", "footsteps_reached")
+        for key in keys:
+            cells = [_format_eval(r["eval"].get(mode, {}).get(key)) for r in evaluated]
+            lines.append(f"| {mode}: {key.replace('_', ' ')} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _format_eval(value) -> str:
+    return "-" if value is None else f"{value:.2f}" if value < 10 else f"{value:.1f}"
 
 
 def _at_wall(records: list[dict], wall_s: float) -> tuple[dict | None, dict | None]:
@@ -478,8 +517,7 @@ def _at_wall(records: list[dict], wall_s: float) -> tuple[dict | None, dict | No
 def equal_wall_table(paths: list[Path]) -> str:
     """Every run at the wall time of the shortest one (same machine): frames, training episode
     length and the last unassisted evaluation by then, and the machine's median load."""
-    runs = [(json.loads(Path(p).read_text()), run) for p in paths for run in json.loads(Path(p).read_text())["runs"]]
-    runs = [(res, run) for res, run in runs if run["records"]]
+    runs = [(res, run) for res, run in _runs(paths) if run["records"]]
     if not runs:
         return ""
     wall = min(run["records"][-1]["wall_s"] for _, run in runs)
@@ -495,11 +533,7 @@ def equal_wall_table(paths: list[Path]) -> str:
             lines.append(f"| {run_label(result, run)} | 0 | - | - | - |")
             continue
         loads = [r["load1"] for r in run["records"] if r.get("load1") is not None]
-        ev_text = (
-            "-"
-            if ev is None
-            else (f"{statistics.fmean(e['episode_length'] for e in ev['eval'].values()):.1f} ({ev['frames']:,})")
-        )
+        ev_text = "-" if ev is None else f"{_eval_summary(ev['eval'])} ({ev['frames']:,})"
         load = f"{statistics.median(loads):.1f}" if loads else "-"
         lines.append(
             f"| {run_label(result, run)} | {rec['frames']:,} | {rec['episode_length']:.1f} | {ev_text} | {load} |"

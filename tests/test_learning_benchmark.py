@@ -218,3 +218,41 @@ def test_resume_refuses_a_folder_without_a_record(tmp_path):
     (tmp_path / "learning.json").write_text("[1]")
     with pytest.raises(SystemExit, match="not a learning benchmark"):
         bench.main(["--resume", str(tmp_path)])
+
+
+def test_evaluations_are_tabled_and_plotted_per_mode(tmp_path):
+    """A mixed-mode run's evaluations keep their modes apart: one table row per mode and
+    measure (no footsteps row for standing), and the plot draws them without averaging."""
+    bench = load_benchmark()
+
+    def record(frames, forward_steps, standing_length):
+        return {
+            "frames": frames,
+            "wall_s": frames / 100,
+            "episode_length": 200.0,
+            "reward": 0.6,
+            "fall_rate": 0.9,
+            "footsteps_reached": 6.0,
+            "by_mode_forward_footsteps_reached": forward_steps,
+            "by_mode_standing_footsteps_reached": 18.0,
+            "eval": {
+                "forward": {"episode_length": 150.0, "fall_rate": 1.0, "footsteps_reached": forward_steps},
+                "standing": {"episode_length": standing_length, "fall_rate": 0.0, "footsteps_reached": 20.0},
+            },
+        }
+
+    run = {
+        "recipe": "fast_sac",
+        "seed": 0,
+        "complete": False,
+        "records": [record(1000, 1.5, 800.0), record(2000, 2.25, 612.5)],
+    }
+    result = {"runs": [run], "arch": "simple", "modes": "forward:0.8,standing:0.2", "extra_overrides": []}
+    table = bench.evaluation_table(result, run).splitlines()
+    assert table[2] == "| frames | 1,000 | 2,000 |"
+    assert "| forward: footsteps reached | 1.50 | 2.25 |" in table
+    assert "| standing: episode length | 800.0 | 612.5 |" in table
+    assert not any(line.startswith("| standing: footsteps") for line in table)
+    assert bench._eval_summary(run["records"][1]["eval"]) == "forward 150.0, 2.25 footsteps; standing 612.5"
+    bench.plot(result, tmp_path / "modes.png")
+    assert (tmp_path / "modes.png").stat().st_size > 0
