@@ -326,10 +326,12 @@ def plot(result: dict, path: Path) -> None:
         _plot_training_footsteps_by_mode(axes[2], rec, frames, line.get_color())
         # the unassisted deterministic evaluations (--eval-every), one marker per mode: a mean over
         # modes would let the standing episodes' length hide the forward ones'
-        for mode in _evaluated_modes(rec):
+        evaluated_modes = _evaluated_modes(rec)
+        footstep_modes = _footstep_modes(evaluated_modes)
+        for mode in evaluated_modes:
             marker = dict(ls="none", marker=_MODE_MARKERS.get(mode, "o"), ms=4, mfc="none", color=line.get_color())
             axes[0].plot(*_eval_points(rec, mode, "episode_length", "frames", 1e6), **marker)
-            if mode in _footstep_modes(_evaluated_modes(rec)):
+            if mode in footstep_modes:
                 axes[2].plot(*_eval_points(rec, mode, "footsteps_reached", "frames", 1e6), **marker)
             wall_ax.plot(*_eval_points(rec, mode, "episode_length", "wall_s", 3600), **marker)
         hours = [r["wall_s"] / 3600 for r in rec]
@@ -379,11 +381,16 @@ def _training_modes(records: list[dict]) -> list[str]:
     return sorted(modes) if len(modes) >= 2 else []
 
 
+def _walks(mode: str) -> bool:
+    """Whether a mode's footsteps count says anything: a standing episode reaches its one
+    footstep again and again, up to the plan's length."""
+    return mode != "standing"
+
+
 def _footstep_modes(modes: list[str]) -> list[str]:
-    """The modes whose footsteps count is drawn: standing's (one footstep reached again and
-    again, up to the plan's length) is left out beside a walking mode, whose scale it would hide."""
-    walking = [m for m in modes if m != "standing"]
-    return walking or modes
+    """The modes whose footsteps count is drawn: standing's only where no mode walks, since
+    beside a walking mode its scale would hide theirs."""
+    return [m for m in modes if _walks(m)] or modes
 
 
 def _plot_training_footsteps_by_mode(ax, records: list[dict], frames: list[float], color) -> None:
@@ -477,8 +484,7 @@ def _runs(paths: list[Path]) -> list[tuple[dict, dict]]:
 def _eval_summary(evaluation: dict) -> str:
     """One evaluation's modes: length in steps, and footsteps reached where the mode walks."""
     return "; ".join(
-        f"{mode} {e['episode_length']:.1f}"
-        + ("" if mode == "standing" else f", {e['footsteps_reached']:.2f} footsteps")
+        f"{mode} {e['episode_length']:.1f}" + (f", {e['footsteps_reached']:.2f} footsteps" if _walks(mode) else "")
         for mode, e in evaluation.items()
     )
 
@@ -496,7 +502,7 @@ def evaluation_table(result: dict, run: dict) -> str:
         "|---" * (1 + len(evaluated)) + "|",
     ]
     for mode in _evaluated_modes(evaluated):
-        keys = ("episode_length",) if mode == "standing" else ("episode_length", "footsteps_reached")
+        keys = ("episode_length", "footsteps_reached") if _walks(mode) else ("episode_length",)
         for key in keys:
             cells = [_format_eval(r["eval"].get(mode, {}).get(key)) for r in evaluated]
             lines.append(f"| {mode}: {key.replace('_', ' ')} | " + " | ".join(cells) + " |")
