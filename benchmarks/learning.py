@@ -262,6 +262,7 @@ def run_one(
         row["batch_episode_length"] = counts.summary(max_steps)["episode_length"]
         row["balance_assist"] = max(assists)  # 0: the whole window ran unassisted
         row["batch_balance_assist"] = assists[-1]
+        row["stride_scale"] = metrics.get("train/stride_scale", 1.0)  # the training plans' stride, x the planner's
         row["load1"] = os.getloadavg()[0]  # the machine's 1-minute load: other runs share the cores
         for name, key in LOSS_KEYS.items():
             row[name] = float(metrics[key]) if key in metrics else None

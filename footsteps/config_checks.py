@@ -36,6 +36,7 @@ from footsteps.section_checks import (  # noqa: F401 - ConfigError and raise_pro
     planner_problems,
     raise_problems,
     stairs_problems,
+    stride_problems,
     target_problems,
 )
 
@@ -468,6 +469,7 @@ def _section_problems(look: _Lookup, bad_keys: set[str], earlier: list[str]) -> 
         ("task.phase", phase_problems),
         ("task.targets", target_problems),
         ("task.stairs_curriculum", stairs_problems),
+        ("task.stride_curriculum", stride_problems),
         ("task.mode_curriculum", partial(mode_curriculum_problems, modes=MODES)),
         ("task.balance_assist", partial(balance_assist_problems, schedules=SCHEDULES)),
     ):

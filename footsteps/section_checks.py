@@ -125,6 +125,16 @@ def stairs_problems(c: Any, key: str = "task.stairs_curriculum") -> list[str]:
     return problems
 
 
+def stride_problems(c: Any, key: str = "task.stride_curriculum") -> list[str]:
+    problems = []
+    start, end, scale = _get(c, "start_frames"), _get(c, "end_frames"), _get(c, "start_scale")
+    if not (_frames(start) and _frames(end) and start <= end):
+        problems.append(f"{key}.start_frames ({start}) must be <= end_frames ({end}), both >= 0; swap them")
+    if not (_finite(scale) and 0 < scale <= 1):
+        problems.append(f"{key}.start_scale must be in (0, 1] (got {scale}); 1 turns the curriculum off")
+    return problems
+
+
 def mode_curriculum_problems(c: Any, modes: tuple[str, ...], key: str = "task.mode_curriculum") -> list[str]:
     stages = list(_get(c, "stages") or [])
     frames = [_get(s, "frames", None) for s in stages]

@@ -89,3 +89,71 @@ def test_mode_curriculum_errors():
         )
     with pytest.raises(ValueError, match="unknown modes"):
         ModeCurriculum(stages=[{"frames": 0, "mode_probs": {"jumping": 1}}])
+
+
+def test_stride_curriculum_ramps_from_start_scale_to_the_full_stride():
+    from footsteps.task.curriculum import StrideCurriculum
+    from footsteps.task.planner import PlannerConfig
+
+    stride = StrideCurriculum(start_scale=0.25, start_frames=100, end_frames=500)
+    assert [stride.scale(f) for f in (0, 100, 300, 499, 500, 10**9)] == pytest.approx(
+        [0.25, 0.25, 0.625, 0.998125, 1.0, 1.0]
+    )
+    assert StrideCurriculum().scale(0) == 1.0  # off by default
+    planner = PlannerConfig()
+    short = stride.planner(planner, 0)
+    assert (short.step_length, short.backward_step_length) == pytest.approx((0.075, 0.025))
+    assert (short.lateral_step_length, short.curve_step_length) == pytest.approx((0.1, 0.0625))
+    assert short.stair_tread == planner.stair_tread == 0.3  # stairs keep their treads
+    assert stride.planner(planner, 500) is planner
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"start_scale": 0.0}, "start_scale"),
+        ({"start_scale": 1.5}, "start_scale"),
+        ({"start_frames": 5, "end_frames": 1}, "start_frames"),
+    ],
+)
+def test_invalid_stride_curriculum_is_rejected(kwargs, field):
+    from footsteps.task.curriculum import StrideCurriculum
+
+    with pytest.raises(ValueError, match=field):
+        StrideCurriculum(**kwargs)
+
+
+def test_stride_curriculum_shortens_training_plans_and_the_evaluation_plans_the_full_stride():
+    """Forward plans at frame 0 of a half-stride curriculum: footsteps 0.15 m apart, on the same
+    random stream as without it; past end_frames, and in the evaluation's config, 0.3 m."""
+    from footsteps.envs.config import EnvConfig, TaskConfig
+    from footsteps.envs.footstep_env import FootstepEnv
+    from footsteps.rollouts.modes import mode_config
+    from footsteps.task.curriculum import StrideCurriculum
+    from footsteps.testing import compose_train_config
+
+    def forward_spacing(stride: StrideCurriculum, frames: int) -> tuple[np.ndarray, np.ndarray]:
+        task = TaskConfig(stride_curriculum=stride)
+        task.planner.mode_probs = {"forward": 1.0, **{m: 0.0 for m in ("standing", "backward", "lateral", "curved")}}
+        env = FootstepEnv(EnvConfig(num_envs=2, num_threads=1), task=task, seed=0)
+        try:
+            env.curriculum_frames = frames
+            env.reset()
+            footsteps = np.array(env.episode.footsteps)
+            return np.linalg.norm(np.diff(footsteps[:, ::2, :2], axis=1), axis=-1), env.episode.phase.copy()
+        finally:
+            env.close()
+
+    stride = StrideCurriculum(start_scale=0.5, start_frames=0, end_frames=1000)
+    half, phase_half = forward_spacing(stride, 0)
+    full, phase_full = forward_spacing(StrideCurriculum(), 0)
+    np.testing.assert_allclose(half, 0.3, atol=1e-9)  # every other footstep (one foot): two strides
+    np.testing.assert_allclose(full, 0.6, atol=1e-9)
+    np.testing.assert_array_equal(phase_half, phase_full)  # the draws are the same
+    np.testing.assert_allclose(forward_spacing(stride, 1000)[0], 0.6, atol=1e-9)
+
+    cfg = compose_train_config(["task.stride_curriculum.start_scale=0.5", "task.stride_curriculum.end_frames=1000"])
+    assert cfg.task.stride_curriculum.scale(0) == 0.5
+    eval_cfg, _ = mode_config(cfg, "forward", 2)
+    assert eval_cfg.task.stride_curriculum.scale(0) == 1.0
+    assert cfg.task.stride_curriculum.scale(0) == 0.5  # the run's own config is left alone

@@ -1,4 +1,4 @@
-# Footstep plans, phase clock, target advancement and the stairs curriculum.
+# Footstep plans, phase clock, target advancement and the curricula (stairs, stride, modes).
 planner:
   mode_probs: {standing: 0.05, forward: 0.3, backward: 0.2, lateral: 0.3, curved: 0.15}
   step_length: 0.3
@@ -21,6 +21,10 @@ stairs_curriculum:    # thesis section 5.6
   start_frames: 30000000
   end_frames: 80000000
   max_height: 0.1
+stride_curriculum:    # short strides first: every flat plan's step lengths x start_scale, up to x1 (footsteps/task/curriculum.py)
+  start_scale: 1.0    # 1: off (the thesis)
+  start_frames: 0     # start_scale until here
+  end_frames: 0       # the planner's own step lengths from here on
 mode_curriculum:      # mode_probs over training; no stages: planner.mode_probs throughout
   stages: []          # e.g. [{frames: 0, mode_probs: {standing: 1}}, {frames: 2000000, mode_probs: {standing: 0.5, forward: 0.5}}]
 balance_assist:       # a pelvis spring towards the feet, faded out (footsteps/task/balance_assist.py)

@@ -14,7 +14,7 @@ from typing import Any, Optional
 from footsteps.rewards import THESIS_WEIGHTS
 from footsteps.sim.model import WALKER_OBSERVABLES
 from footsteps.task.balance_assist import BalanceAssist
-from footsteps.task.curriculum import ModeCurriculum, StairsCurriculum
+from footsteps.task.curriculum import ModeCurriculum, StairsCurriculum, StrideCurriculum
 from footsteps.task.phase import PhaseConfig
 from footsteps.task.planner import PlannerConfig
 from footsteps.task.targets import TargetConfig
@@ -111,6 +111,7 @@ class TaskConfig:
     phase: PhaseConfig = field(default_factory=PhaseConfig)
     targets: TargetConfig = field(default_factory=TargetConfig)
     stairs_curriculum: StairsCurriculum = field(default_factory=StairsCurriculum)
+    stride_curriculum: StrideCurriculum = field(default_factory=StrideCurriculum)
     mode_curriculum: ModeCurriculum = field(default_factory=ModeCurriculum)
     balance_assist: BalanceAssist = field(default_factory=BalanceAssist)
 

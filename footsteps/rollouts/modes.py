@@ -12,6 +12,7 @@ import copy
 import dataclasses
 
 from footsteps.task.balance_assist import BalanceAssist
+from footsteps.task.curriculum import StrideCurriculum
 from footsteps.task.planner import MODES
 
 # The walking modes of thesis Fig 8.1, plus stairs (forward plans at full curriculum height).
@@ -37,7 +38,8 @@ def planner_mode(mode: str) -> str:
 
 def mode_config(cfg, mode: str, num_envs: int, max_steps: int | None = None):
     """A copy of the run's Config whose env only plans `mode`, with num_envs simulations, and
-    without the balance assist, a training aid (footsteps/task/balance_assist.py).
+    without the training aids: the balance assist (footsteps/task/balance_assist.py) and the
+    stride curriculum (every plan at the planner's full stride).
 
     Returns (config, curriculum_frames): set env.base_env.curriculum_frames to the latter
     before the first reset.
@@ -52,6 +54,7 @@ def mode_config(cfg, mode: str, num_envs: int, max_steps: int | None = None):
         termination = dataclasses.replace(termination, max_steps=int(max_steps))
     cfg.env = dataclasses.replace(cfg.env, num_envs=int(num_envs), termination=termination)
     cfg.task.balance_assist = BalanceAssist()
+    cfg.task.stride_curriculum = StrideCurriculum()
     curriculum = cfg.task.stairs_curriculum
     frames = int(curriculum.end_frames) + 1 if mode == "stairs" else 0
     if mode == "stairs" and curriculum.max_height <= 0:

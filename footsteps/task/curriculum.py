@@ -1,9 +1,11 @@
-"""Stairs curriculum (thesis section 5.6): stair height as a function of training progress.
+"""Curricula over training progress: the stair height (thesis section 5.6), the stride and the
+walking modes.
 
 Flat plans first, so the policy learns to balance; then the stair height ramps up linearly.
 Stateless: the trainer owns the frame counter (environment steps so far) and passes it in.
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,6 +45,52 @@ class StairsCurriculum:
         k = 2.0 * rng.integers(2) - 1.0  # Generator.choice costs 5x more per reset
         height = self.height(frames)
         return float(k * height) if height > 0 else 0.0
+
+
+@dataclass
+class StrideCurriculum:
+    """Short strides first (beyond the thesis): every flat plan's step lengths (forward,
+    backward, lateral, curved) scaled by start_scale until start_frames, then linearly up to the
+    planner's own at end_frames. start_scale 1: off, the default.
+
+    Why: a forward footstep is 0.3 m on from the last and counts within 0.2 m, so the first step
+    a standing policy must find is a 0.1 m reach, the next a full stride; at a third of the
+    stride the next target is always a short shuffle away. Stairs plans keep the full stride, as
+    their treads are laid under it. The evaluation plans the full stride
+    (footsteps.rollouts.modes.mode_config), as it turns the balance assist off.
+    """
+
+    start_scale: float = 1.0
+    start_frames: float = 0
+    end_frames: float = 0
+
+    def __post_init__(self):
+        from footsteps.section_checks import raise_problems, stride_problems
+
+        raise_problems(stride_problems(self))
+
+    def scale(self, frames: float) -> float:
+        """The factor on the planner's step lengths after `frames` environment steps."""
+        if self.start_scale >= 1.0 or frames >= self.end_frames:
+            return 1.0
+        if frames <= self.start_frames:
+            return self.start_scale
+        progress = (frames - self.start_frames) / (self.end_frames - self.start_frames)
+        return self.start_scale + (1.0 - self.start_scale) * progress
+
+    def planner(self, planner, frames: float):
+        """`planner` (a PlannerConfig) with its step lengths scaled for `frames`; itself at scale 1."""
+        scale = self.scale(frames)
+        if scale == 1.0:
+            return planner
+        return dataclasses.replace(
+            planner,
+            step_length=planner.step_length * scale,
+            backward_step_length=planner.backward_step_length * scale,
+            lateral_step_length=planner.lateral_step_length * scale,
+            curve_step_length=planner.curve_step_length * scale,
+            stair_tread=planner.stair_tread,  # resolved from the full stride; stairs keep it
+        )
 
 
 @dataclass

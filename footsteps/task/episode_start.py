@@ -1,8 +1,8 @@
 """Episode starts (thesis Table 5.3): where the walker spawns, in which pose, on which plan.
 
 `EpisodeStarts.sample(rng, curriculum_frames)` draws one start from one env's random stream:
-the phase, a footstep plan (its first foot from the phase, its stair height from the
-curriculum), a spawn position and heading, and joint angles around the stand pose. It returns
+the phase, a footstep plan (its first foot from the phase, its stair height, stride and mode
+from the curricula), a spawn position and heading, and joint angles around the stand pose. It returns
 what a reset writes into the simulation (qpos, activation, the stair boxes' mocap poses) and
 the plan placed in the world. The draws, and their order, are the random stream's contract:
 changing them changes every seeded episode.
@@ -54,6 +54,8 @@ class EpisodeStarts:
         first_foot = LEFT if phase < self.clock.period // 2 else RIGHT
         stair_height = float(self.task.stairs_curriculum.sample_stair_height(rng, curriculum_frames))
         planner = self._stage_planners[self.task.mode_curriculum.stage_index(curriculum_frames)]
+        if stair_height == 0:  # stairs plans keep the stride their treads are laid under
+            planner = self.task.stride_curriculum.planner(planner, curriculum_frames)
         plan = sample_plan(rng, planner, stair_height=stair_height, first_foot=first_foot)
         spawn_xy = rng.uniform(-rand.spawn_xy, rand.spawn_xy, size=2)
         spawn_yaw = rng.uniform(-rand.spawn_yaw, rand.spawn_yaw)

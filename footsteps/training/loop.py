@@ -229,6 +229,7 @@ class Trainer:
             "time/collect_s": collect_time,
             "time/update_s": update_time,
             "train/stair_height": cfg.task.stairs_curriculum.height(self.frames),
+            "train/stride_scale": cfg.task.stride_curriculum.scale(self.frames),
             "train/balance_assist": assist,
             "train/diverged": float(self.base_env.diverged_count),
             "train/self_collision_terminates": float(self.base_env.self_collision_terminates),
