@@ -347,12 +347,14 @@ def plot(result: dict, path: Path) -> None:
     fig.legend(handles, labels, loc="lower center", ncol=columns, fontsize=8, frameon=False)
     legend_rows = -(-len(result["runs"]) // columns)
     helped = any(r.get("balance_assist") for run in result["runs"] for r in run["records"])
+    shortened = any(r.get("stride_scale", 1.0) < 1.0 for run in result["runs"] for r in run["records"])
     evaluated = any(r.get("eval") for run in result["runs"] for r in run["records"])
     modes = sorted({m for run in result["runs"] for m in _evaluated_modes(run["records"])})
     marker_key = ", ".join(f"{_MODE_MARKERS.get(m, 'o')} {m}" for m in modes)
     fig.suptitle(
         f"{result['arch']}, modes: {result['modes'] or 'recipe default'}"
         + (" (dashed: with the balance assist)" if helped else "")
+        + (" (dotted footsteps: training on shorter strides)" if shortened else "")
         + (f" (markers, evaluated unassisted, deterministic: {marker_key})" if evaluated else ""),
         fontsize=10,
     )
@@ -397,9 +399,14 @@ def _footstep_modes(modes: list[str]) -> list[str]:
 def _plot_training_footsteps_by_mode(ax, records: list[dict], frames: list[float], color) -> None:
     """Training footsteps reached, one curve per mode where a run mixes modes: a standing
     episode reaches the same footstep again and again, and its count would hide walking's."""
+    shortened = [r.get("stride_scale", 1.0) < 1.0 for r in records]  # task.stride_curriculum
     for mode in _footstep_modes(_training_modes(records)):
         values = [_num(r.get(f"by_mode_{mode}_footsteps_reached")) for r in records]
-        ax.plot(frames, values, lw=1, color=color)
+        # dotted while training planned shorter strides: those footsteps are not the task's
+        ax.plot(frames, [math.nan if s else v for v, s in zip(values, shortened)], lw=1, color=color)
+        if any(shortened):
+            dotted = [s or (i > 0 and shortened[i - 1]) for i, s in enumerate(shortened)]
+            ax.plot(frames, [v if d else math.nan for v, d in zip(values, dotted)], lw=1, ls=":", color=color)
         last = next(((f, v) for f, v in zip(reversed(frames), reversed(values)) if not math.isnan(v)), None)
         if last:
             ax.annotate(mode, last, fontsize=6, color=color, xytext=(2, 0), textcoords="offset points")

@@ -254,5 +254,6 @@ def test_evaluations_are_tabled_and_plotted_per_mode(tmp_path):
     assert "| standing: episode length | 800.0 | 612.5 |" in table
     assert not any(line.startswith("| standing: footsteps") for line in table)
     assert bench._eval_summary(run["records"][1]["eval"]) == "forward 150.0, 2.25 footsteps; standing 612.5"
+    run["records"][0]["stride_scale"] = 0.5  # a stride curriculum's shorter plans: drawn dotted
     bench.plot(result, tmp_path / "modes.png")
     assert (tmp_path / "modes.png").stat().st_size > 0
