@@ -132,6 +132,8 @@ def stride_problems(c: Any, key: str = "task.stride_curriculum") -> list[str]:
         problems.append(f"{key}.start_frames ({start}) must be <= end_frames ({end}), both >= 0; swap them")
     if not (_finite(scale) and 0 < scale <= 1):
         problems.append(f"{key}.start_scale must be in (0, 1] (got {scale}); 1 turns the curriculum off")
+    elif scale < 1 and _frames(end) and end <= 0:
+        problems.append(f"{key}.start_scale {scale} needs end_frames > 0, when plans reach the full stride")
     return problems
 
 

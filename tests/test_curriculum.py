@@ -114,6 +114,7 @@ def test_stride_curriculum_ramps_from_start_scale_to_the_full_stride():
         ({"start_scale": 0.0}, "start_scale"),
         ({"start_scale": 1.5}, "start_scale"),
         ({"start_frames": 5, "end_frames": 1}, "start_frames"),
+        ({"start_scale": 0.5}, "needs end_frames > 0"),  # else it would be off, silently
     ],
 )
 def test_invalid_stride_curriculum_is_rejected(kwargs, field):
