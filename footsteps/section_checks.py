@@ -115,21 +115,23 @@ def target_problems(t: Any, key: str = "task.targets") -> list[str]:
     return problems
 
 
+def _ramp_frames_problems(start: Any, end: Any, key: str) -> list[str]:
+    if _frames(start) and _frames(end) and start <= end:
+        return []
+    return [f"{key}.start_frames ({start}) must be <= end_frames ({end}), both >= 0; swap them"]
+
+
 def stairs_problems(c: Any, key: str = "task.stairs_curriculum") -> list[str]:
-    problems = []
     start, end, height = _get(c, "start_frames"), _get(c, "end_frames"), _get(c, "max_height")
-    if not (_frames(start) and _frames(end) and start <= end):
-        problems.append(f"{key}.start_frames ({start}) must be <= end_frames ({end}), both >= 0; swap them")
+    problems = _ramp_frames_problems(start, end, key)
     if not (_finite(height) and height >= 0):
         problems.append(f"{key}.max_height must be >= 0 m (got {height}); the sign is sampled per plan")
     return problems
 
 
 def stride_problems(c: Any, key: str = "task.stride_curriculum") -> list[str]:
-    problems = []
     start, end, scale = _get(c, "start_frames"), _get(c, "end_frames"), _get(c, "start_scale")
-    if not (_frames(start) and _frames(end) and start <= end):
-        problems.append(f"{key}.start_frames ({start}) must be <= end_frames ({end}), both >= 0; swap them")
+    problems = _ramp_frames_problems(start, end, key)
     if not (_finite(scale) and 0 < scale <= 1):
         problems.append(f"{key}.start_scale must be in (0, 1] (got {scale}); 1 turns the curriculum off")
     elif scale < 1 and _frames(end) and end <= 0:

@@ -93,19 +93,35 @@ def test_mode_curriculum_errors():
 
 def test_stride_curriculum_ramps_from_start_scale_to_the_full_stride():
     from footsteps.task.curriculum import StrideCurriculum
-    from footsteps.task.planner import PlannerConfig
 
     stride = StrideCurriculum(start_scale=0.25, start_frames=100, end_frames=500)
     assert [stride.scale(f) for f in (0, 100, 300, 499, 500, 10**9)] == pytest.approx(
         [0.25, 0.25, 0.625, 0.998125, 1.0, 1.0]
     )
     assert StrideCurriculum().scale(0) == 1.0  # off by default
+
+
+def test_stride_scale_shortens_every_flat_plan_and_leaves_stairs_alone():
+    """sample_plan(stride_scale=0.25): forward 0.075 m, backward 0.025, lateral 0.1 and curved
+    0.0625 per step; stairs keep the 0.3 m their treads are laid under."""
+    from footsteps.task.planner import PlannerConfig, sample_plan
+
     planner = PlannerConfig()
-    short = stride.planner(planner, 0)
-    assert (short.step_length, short.backward_step_length) == pytest.approx((0.075, 0.025))
-    assert (short.lateral_step_length, short.curve_step_length) == pytest.approx((0.1, 0.0625))
-    assert short.stair_tread == planner.stair_tread == 0.3  # stairs keep their treads
-    assert stride.planner(planner, 500) is planner
+
+    def plan(mode, scale, stair_height=0.0):
+        rng = np.random.default_rng(0)
+        return sample_plan(rng, planner, stair_height, mode, first_foot=0, stride_scale=scale).footsteps
+
+    def one_foot_steps(mode, scale, stair_height=0.0):  # footsteps alternate feet: one foot's moves
+        return np.linalg.norm(np.diff(plan(mode, scale, stair_height)[::2, :2], axis=0), axis=-1)
+
+    np.testing.assert_allclose(np.diff(plan("forward", 0.25)[:, 0]), 0.075)
+    np.testing.assert_allclose(np.diff(plan("backward", 0.25)[:, 0]), -0.025)
+    assert np.max(np.abs(np.diff(plan("lateral_left", 0.25)[::2, 1]))) == pytest.approx(0.1)
+    np.testing.assert_allclose(one_foot_steps("curved", 0.25), 0.25 * one_foot_steps("curved", 1.0), rtol=0.05)
+    np.testing.assert_allclose(plan("stairs", 0.25, 0.1), plan("stairs", 1.0, 0.1))
+    with pytest.raises(ValueError, match="stride_scale"):
+        sample_plan(np.random.default_rng(0), planner, stride_scale=0.0)
 
 
 @pytest.mark.parametrize(

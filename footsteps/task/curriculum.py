@@ -5,10 +5,18 @@ Flat plans first, so the policy learns to balance; then the stair height ramps u
 Stateless: the trainer owns the frame counter (environment steps so far) and passes it in.
 """
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+def ramp_progress(frames: float, start: float, end: float) -> float:
+    """0 before `start`, rising linearly to 1 at `end` (and after); a step at start == end."""
+    if frames < start:
+        return 0.0
+    if frames >= end:
+        return 1.0
+    return (frames - start) / (end - start)
 
 
 @dataclass
@@ -30,12 +38,9 @@ class StairsCurriculum:
         The thesis prints k * 0.1 * (step - 30e6 / 80e6), a typo: read as the linear ramp
         (frames - start) / (end - start), which meets 0 at start and 1 at end.
         """
-        if frames < self.start_frames:
-            return 0.0
         if frames >= self.end_frames:
-            return self.max_height
-        progress = (frames - self.start_frames) / (self.end_frames - self.start_frames)
-        return self.max_height * progress
+            return self.max_height  # exactly, not max_height * 1.0 rounded
+        return self.max_height * ramp_progress(frames, self.start_frames, self.end_frames)
 
     def sample_stair_height(self, rng: np.random.Generator, frames: float) -> float:
         """Signed height k * height(frames), k uniform in {-1, +1}: ascending or descending.
@@ -56,7 +61,8 @@ class StrideCurriculum:
     Why: a forward footstep is 0.3 m on from the last and counts within 0.2 m, so the first step
     a standing policy must find is a 0.1 m reach, the next a full stride; at a third of the
     stride the next target is always a short shuffle away. Stairs plans keep the full stride, as
-    their treads are laid under it. The evaluation plans the full stride
+    their treads are laid under it (footsteps.task.planner.sample_plan applies the scale). The
+    evaluation plans the full stride
     (footsteps.rollouts.modes.mode_config), as it turns the balance assist off.
     """
 
@@ -70,27 +76,11 @@ class StrideCurriculum:
         raise_problems(stride_problems(self))
 
     def scale(self, frames: float) -> float:
-        """The factor on the planner's step lengths after `frames` environment steps."""
+        """The factor on the planner's step lengths after `frames` environment steps (exactly 1
+        once the ramp is done, so plans are then the planner's own)."""
         if self.start_scale >= 1.0 or frames >= self.end_frames:
             return 1.0
-        if frames <= self.start_frames:
-            return self.start_scale
-        progress = (frames - self.start_frames) / (self.end_frames - self.start_frames)
-        return self.start_scale + (1.0 - self.start_scale) * progress
-
-    def planner(self, planner, frames: float):
-        """`planner` (a PlannerConfig) with its step lengths scaled for `frames`; itself at scale 1."""
-        scale = self.scale(frames)
-        if scale == 1.0:
-            return planner
-        return dataclasses.replace(
-            planner,
-            step_length=planner.step_length * scale,
-            backward_step_length=planner.backward_step_length * scale,
-            lateral_step_length=planner.lateral_step_length * scale,
-            curve_step_length=planner.curve_step_length * scale,
-            stair_tread=planner.stair_tread,  # resolved from the full stride; stairs keep it
-        )
+        return self.start_scale + (1.0 - self.start_scale) * ramp_progress(frames, self.start_frames, self.end_frames)
 
 
 @dataclass

@@ -54,9 +54,8 @@ class EpisodeStarts:
         first_foot = LEFT if phase < self.clock.period // 2 else RIGHT
         stair_height = float(self.task.stairs_curriculum.sample_stair_height(rng, curriculum_frames))
         planner = self._stage_planners[self.task.mode_curriculum.stage_index(curriculum_frames)]
-        if stair_height == 0:  # stairs plans keep the stride their treads are laid under
-            planner = self.task.stride_curriculum.planner(planner, curriculum_frames)
-        plan = sample_plan(rng, planner, stair_height=stair_height, first_foot=first_foot)
+        stride_scale = self.task.stride_curriculum.scale(curriculum_frames)
+        plan = sample_plan(rng, planner, stair_height=stair_height, first_foot=first_foot, stride_scale=stride_scale)
         spawn_xy = rng.uniform(-rand.spawn_xy, rand.spawn_xy, size=2)
         spawn_yaw = rng.uniform(-rand.spawn_yaw, rand.spawn_yaw)
         joints = self.stand.joints * (

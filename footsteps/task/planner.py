@@ -112,6 +112,7 @@ def sample_plan(
     stair_height: float = 0.0,
     mode: str | None = None,
     first_foot: int | None = None,
+    stride_scale: float = 1.0,
 ) -> FootstepPlan:
     """Sample a plan of cfg.num_steps footsteps in the spawn frame.
 
@@ -120,15 +121,18 @@ def sample_plan(
     the other modes; mode "stairs" requires it to be non-zero. first_foot fixes which foot
     footstep 0 is for (the foot that stands still while the other makes the first step), e.g.
     to match the initial gait phase; None picks the natural one: the trailing foot of a lateral
-    plan, a random foot otherwise.
+    plan, a random foot otherwise. stride_scale (> 0; task.stride_curriculum) multiplies the step
+    lengths of flat plans; stairs keep theirs, as their treads are laid under them.
     """
+    if not stride_scale > 0:
+        raise ValueError(f"stride_scale must be > 0 (got {stride_scale})")
     mode = _concrete_mode(rng, mode if mode is not None else sample_mode(rng, cfg), stair_height)
     if first_foot is None:
         first_foot = _natural_first_foot(rng, mode)
     if first_foot not in (LEFT, RIGHT):
         raise ValueError(f"first_foot must be LEFT (0), RIGHT (1) or None (got {first_foot})")
     foot = (first_foot + np.arange(cfg.num_steps)) % 2
-    footsteps = _footsteps(rng, cfg, mode, foot)
+    footsteps = _footsteps(rng, cfg, mode, foot, 1.0 if mode == "stairs" else stride_scale)
     if mode != "stairs":
         return FootstepPlan(mode, footsteps, foot, np.zeros((0, 4)), np.zeros((0, 2)))
     return _stairs_plan(cfg, footsteps, foot, stair_height)
@@ -169,21 +173,21 @@ def _layout(x: np.ndarray | float, y: np.ndarray | float, yaw: np.ndarray | floa
     return out
 
 
-def _footsteps(rng: np.random.Generator, cfg: PlannerConfig, mode: str, foot: np.ndarray) -> np.ndarray:
+def _footsteps(rng: np.random.Generator, cfg: PlannerConfig, mode: str, foot: np.ndarray, scale: float) -> np.ndarray:
     if mode == "curved":
         turn = rng.uniform(-cfg.curve_max_turn, cfg.curve_max_turn)
-        return _curved_layout(cfg, foot, turn)
+        return _curved_layout(cfg, foot, turn, scale * cfg.curve_step_length)
     if mode == "lateral_left":
-        return _lateral_layout(cfg, foot, direction=1.0)
+        return _lateral_layout(cfg, foot, direction=1.0, step=scale * cfg.lateral_step_length)
     if mode == "lateral_right":
-        return _lateral_layout(cfg, foot, direction=-1.0)
+        return _lateral_layout(cfg, foot, direction=-1.0, step=scale * cfg.lateral_step_length)
     advance = {
         "standing": 0.0,
         "forward": cfg.step_length,
         "stairs": cfg.step_length,
         "backward": -cfg.backward_step_length,
     }[mode]
-    return _straight_layout(cfg, foot, advance)
+    return _straight_layout(cfg, foot, scale * advance)
 
 
 def _straight_layout(cfg: PlannerConfig, foot: np.ndarray, advance: float) -> np.ndarray:
@@ -191,28 +195,28 @@ def _straight_layout(cfg: PlannerConfig, foot: np.ndarray, advance: float) -> np
     return _layout(advance * np.arange(len(foot)), _side(foot) * cfg.step_width / 2)
 
 
-def _lateral_layout(cfg: PlannerConfig, foot: np.ndarray, direction: float) -> np.ndarray:
+def _lateral_layout(cfg: PlannerConfig, foot: np.ndarray, direction: float, step: float) -> np.ndarray:
     """Sideways steps towards +y (direction 1) or -y (-1), still facing +x.
 
-    Each foot moves lateral_step_length on its step, so the stance alternates between wide and
+    Each foot moves `step` (lateral_step_length, scaled) on its step, so the stance alternates between wide and
     narrow. Footstep 0 stays put; if it is for the leading foot, the trailing foot's first step
     is in place.
     """
     leading_foot = LEFT if direction > 0 else RIGHT
     leading_moves = (foot == leading_foot) & (np.arange(len(foot)) > 0)
-    shift = direction * cfg.lateral_step_length * np.cumsum(leading_moves)
+    shift = direction * step * np.cumsum(leading_moves)
     return _layout(0.0, _side(foot) * cfg.step_width / 2 + shift)
 
 
-def _curved_layout(cfg: PlannerConfig, foot: np.ndarray, turn: float) -> np.ndarray:
+def _curved_layout(cfg: PlannerConfig, foot: np.ndarray, turn: float, step: float) -> np.ndarray:
     """A constant-curvature arc: the heading turns by turn / (S - 1) at every step.
 
-    The centre line advances curve_step_length per step along the mean heading of the step;
+    The centre line advances `step` (curve_step_length, scaled) per step along the mean heading of the step;
     each foot sits step_width/2 to its side of the centre line, perpendicular to the heading.
     """
     heading = np.linspace(0.0, turn, len(foot))
     mid_heading = (heading[1:] + heading[:-1]) / 2
-    moves = cfg.curve_step_length * np.stack([np.cos(mid_heading), np.sin(mid_heading)], -1)
+    moves = step * np.stack([np.cos(mid_heading), np.sin(mid_heading)], -1)
     centre = np.concatenate([np.zeros((1, 2)), np.cumsum(moves, axis=0)])
     left_normal = np.stack([-np.sin(heading), np.cos(heading)], axis=-1)
     xy = centre + (_side(foot) * cfg.step_width / 2)[:, None] * left_normal
