@@ -98,6 +98,12 @@ class PPOConfig(AlgoConfig):
     # set the normalizer's statistics (0: none, the first update sees raw observations). The
     # checkpoint keeps them.
     obs_norm_warmup_frames: int = 0
+    # The exploration noise: white (a fresh Gaussian per step, state-independent std) or gsde
+    # (Raffin et al.'s generalized state-dependent exploration: a linear function of the policy's
+    # last hidden features, its matrix drawn per env every sde_sample_freq steps;
+    # footsteps/learners/ppo/models.py).
+    exploration: str = "white"
+    sde_sample_freq: int = 4
 
 
 @dataclass

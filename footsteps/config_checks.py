@@ -85,6 +85,7 @@ _UNIT = _number(0, 1)
 
 LR_SCHEDULES = ("fixed", "kl_adaptive")
 KL_STOP_SCOPES = ("all", "policy")
+PPO_EXPLORATIONS = ("white", "gsde")
 ALGOS = ("ppo", "sac")
 SAC_VARIANTS = ("sac", "crossq")
 SAC_CRITIC_TYPES = ("mlp", "layernorm", "simba", "batchrenorm")
@@ -359,6 +360,30 @@ def _learner_problems(look: _Lookup, algo_name: Any) -> list[str]:
             problems.append(
                 f"algo.kl_stop_scope={look.get('algo.kl_stop_scope')!r} is not one of {list(KL_STOP_SCOPES)}"
             )
+        problems += _exploration_problems(look)
+    return problems
+
+
+def _exploration_problems(look: _Lookup) -> list[str]:
+    """PPO's algo.exploration (white | gsde) and gSDE's resampling interval."""
+    exploration = look.get("algo.exploration") if not look.missing("algo.exploration") else "white"
+    if exploration not in PPO_EXPLORATIONS:
+        return [f"algo.exploration={exploration!r} is not one of {list(PPO_EXPLORATIONS)}"]
+    if exploration != "gsde":
+        return []
+    problems = []
+    freq = look.get("algo.sde_sample_freq")
+    if not _POSITIVE_INT[0](freq):
+        problems.append(
+            f"algo.sde_sample_freq={freq!r} is out of range: it must be an integer >= 1 "
+            "(steps between two draws of gSDE's noise matrix)"
+        )
+    min_std = look.get("algo.min_std")
+    if _finite(min_std) and min_std > 0:
+        problems.append(
+            f"algo.min_std={min_std!r} does not apply with algo.exploration=gsde (its std is a "
+            "function of the state): set algo.min_std=0"
+        )
     return problems
 
 

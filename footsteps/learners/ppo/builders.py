@@ -17,7 +17,8 @@ def make_models(cfg, env) -> PPOModels:
 
     Args:
         cfg: the run's Config: algo.hidden_sizes / activation / normalize_observations /
-            ortho_init / min_std and arch.init_std / action_bound are read.
+            ortho_init / min_std / exploration / sde_sample_freq and arch.init_std /
+            action_bound are read.
         env: the env (footsteps.rollouts.env.make_env); observation_spec["observation"] gives
             the input width, env.action_spec the actor's box.
 
@@ -40,6 +41,8 @@ def make_models(cfg, env) -> PPOModels:
         cfg.algo.normalize_observations,
         cfg.algo.ortho_init,
         cfg.algo.min_std,
+        cfg.algo.exploration,
+        cfg.algo.sde_sample_freq,
     )
 
 

@@ -53,9 +53,18 @@ class PPOLearner(Learner):
             return None
         result.update(self.trust_region_stats(flat))  # before the statistics below move
         self.obs_norm.update(flat.get("observation"))
-        log_std = self.models.head.effective_log_std()
-        result["loss/action_std"] = float(log_std.detach().exp().mean())
+        log_std = self._log_std(flat)
+        result["loss/action_std"] = float(log_std.exp().mean())
         return {**result, **critic_fit, "train/policy_entropy": gaussian_entropy(log_std)}
+
+    @torch.no_grad()
+    def _log_std(self, flat: TensorDictBase) -> torch.Tensor:
+        """The policy's log-std per action dim: the learned vector, or with gSDE (whose std
+        depends on the state) the mean over the batch's states of log scale(s)."""
+        head = self.models.head
+        if self.cfg.algo.exploration == "gsde":
+            return head(flat.get("observation"))[1].log().mean(0)
+        return head.effective_log_std().detach()
 
     def prepare(self, env) -> None:
         """Warm-start the observation statistics from algo.obs_norm_warmup_frames frames of the
@@ -67,6 +76,9 @@ class PPOLearner(Learner):
         with torch.no_grad():
             rollout = env.rollout(steps, self.policy, break_when_any_done=False)
         self.obs_norm.update(rollout.get("observation"))
+        if self.cfg.algo.exploration == "gsde":
+            # gSDE's std scales with the features: start it at arch.init_std on these states
+            self.models.head.center_std(rollout.get("observation"), self.cfg.arch.init_std)
 
     @torch.no_grad()
     def _advantages(self, batch: TensorDictBase) -> None:

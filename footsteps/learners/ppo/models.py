@@ -3,6 +3,15 @@
 The actor is a Gaussian with a state-independent std (SB3 / MoCapAct transfer style): its
 samples are clipped to the action box by the env (simple) or by the decoder (hierarchical),
 and their log-probabilities are those of the unclipped samples.
+
+algo.exploration=gsde swaps the white noise for generalized state-dependent exploration (Raffin
+et al. 2022, SB3's `use_sde`): the noise is a linear function of the policy's last hidden
+features, eps(s) = phi(s) @ E, with the matrix E drawn per env and held for
+algo.sde_sample_freq steps, so the exploration is smooth in time and consistent in state (a
+perturbed feedback law rather than a fresh kick every 0.03 s). Per state the action is still a
+diagonal Gaussian, N(mu(s), sqrt(phi(s)^2 @ sigma^2)), whose log-probability and KL the loss
+and footsteps.learners.ppo.kl use as before (SB3's approximation: the steps are scored as if
+independent).
 """
 
 from __future__ import annotations
@@ -13,7 +22,7 @@ from dataclasses import dataclass
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
-from torchrl.envs.utils import ExplorationType
+from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor, ValueOperator
 
 from footsteps.learners.normalization import ObservationNorm
@@ -40,6 +49,83 @@ class GaussianHead(nn.Module):
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         loc = self.net(observation)
         return loc, self.effective_log_std().exp().expand_as(loc)
+
+
+class StateDependentHead(nn.Module):
+    """gSDE's head: loc from the network, scale(s) = sqrt(phi(s)^2 @ sigma^2) from the last hidden
+    features phi (detached, SB3's learn_features=False: the noise does not train the trunk) and a
+    learned log-sigma matrix [features, actions]. `net` is Sequential(obs_norm, MLP), as for
+    GaussianHead; its MLP's last layer maps phi to loc."""
+
+    def __init__(self, net: nn.Sequential, action_dim: int, init_std: float):
+        super().__init__()
+        self.net = net
+        mlp = net[-1]
+        self.feature_dim = mlp[-1].in_features
+        # sigma starts so that an input with phi_i^2 = 1/2 on average (tanh units near their
+        # middle) gets init_std; LearnerPPO.prepare re-centres it on the warm-up states.
+        start = math.log(init_std) - 0.5 * math.log(0.5 * self.feature_dim)
+        self.log_std = nn.Parameter(torch.full((self.feature_dim, action_dim), start))
+
+    def _hidden(self, observation: torch.Tensor) -> torch.Tensor:
+        hidden = self.net[0](observation)
+        for layer in list(self.net[-1])[:-1]:  # the MLP's layers but its output layer
+            hidden = layer(hidden)
+        return hidden
+
+    def features(self, observation: torch.Tensor) -> torch.Tensor:
+        """phi(s): the MLP's last hidden activations, detached."""
+        return self._hidden(observation).detach()
+
+    def scale_of(self, features: torch.Tensor) -> torch.Tensor:
+        variance = features.square() @ self.log_std.exp().square()
+        return (variance + 1e-12).sqrt()
+
+    def center_std(self, observation: torch.Tensor, init_std: float) -> None:
+        """Shift log-sigma so that the mean scale over `observation` is init_std."""
+        with torch.no_grad():
+            mean_scale = self.scale_of(self.features(observation)).mean()
+            self.log_std.add_(math.log(init_std) - math.log(float(mean_scale)))
+
+    def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        hidden = self._hidden(observation)
+        return self.net[-1][-1](hidden), self.scale_of(hidden.detach())
+
+
+class GSDEActor(ProbabilisticActor):
+    """The ProbabilisticActor of a StateDependentHead whose exploring actions are mu(s) + phi(s) @ E
+    with E ~ N(0, sigma^2) held per env for `sample_freq` calls (SB3's sde_sample_freq), their
+    log-probabilities those of N(loc, scale). get_dist, which the loss uses, is the parent's.
+    E is exploration state, not a weight: it is neither in the state_dict nor sent to collector
+    workers, and it is drawn again (from torch's random stream) after a resume or when the batch
+    of envs changes shape."""
+
+    def __init__(self, head: StateDependentHead, sample_freq: int, **kwargs):
+        super().__init__(TensorDictModule(head, in_keys=["observation"], out_keys=["loc", "scale"]), **kwargs)
+        log_prob_key = next(k for k in self.out_keys if k not in ("loc", "scale", "action"))
+        self._sde = {"head": head, "freq": int(sample_freq), "calls": 0, "noise": None, "log_prob_key": log_prob_key}
+
+    def forward(self, tensordict, *args, **kwargs):
+        out = super().forward(tensordict, *args, **kwargs)
+        if exploration_type() not in (ExplorationType.RANDOM, None):
+            return out  # the mean (evaluation), as the parent gives it
+        head, sde = self._sde["head"], self._sde
+        features = head.features(out.get("observation"))
+        shape = (*features.shape[:-1], head.feature_dim, head.log_std.shape[-1])
+        noise = sde["noise"]
+        if noise is None or noise.shape != shape or sde["calls"] % sde["freq"] == 0:
+            with torch.no_grad():
+                sigma = head.log_std.exp()
+                noise = torch.randn(shape, device=sigma.device, dtype=sigma.dtype) * sigma
+            sde["noise"], sde["calls"] = noise, 0
+        sde["calls"] += 1
+        with torch.no_grad():
+            loc, scale = out.get("loc"), out.get("scale")
+            action = loc + (features.unsqueeze(-2) @ noise).squeeze(-2)
+            log_prob = torch.distributions.Normal(loc, scale).log_prob(action).sum(-1)
+        out.set("action", action)
+        out.set(sde["log_prob_key"], log_prob)
+        return out
 
 
 def _mlp(in_features: int, out_features: int, hidden: list[int], activation: str) -> MLP:
@@ -73,7 +159,7 @@ class PPOModels:
     actor: ProbabilisticActor  # observation -> loc, scale, action, log-prob
     critic: ValueOperator  # observation -> state_value
     obs_norm: ObservationNorm  # shared by both (inside their networks)
-    head: GaussianHead  # head.net: observation -> mean action; head.log_std
+    head: GaussianHead | StateDependentHead  # head.net: observation -> mean action; head.log_std
 
     def __iter__(self):  # actor, critic, obs_norm = make_models(...)
         return iter((self.actor, self.critic, self.obs_norm))
@@ -88,6 +174,8 @@ def make_models(
     normalize_observations: bool = True,
     ortho_init: bool = True,
     min_std: float = 0.0,
+    exploration: str = "white",
+    sde_sample_freq: int = 4,
 ) -> PPOModels:
     """The policy (observation -> action distribution) and the critic (observation -> value).
 
@@ -105,6 +193,8 @@ def make_models(
         ortho_init: SB3's orthogonal init (orthogonal_init: policy head gain 0.01, critic head
             1.0, hidden layers sqrt(2), zero biases); False: PyTorch's default init.
         min_std: a floor on the std (the log-std is clamped to log(min_std)); 0: none.
+        exploration: "white" (GaussianHead) or "gsde" (StateDependentHead and GSDEActor, the
+            noise held for `sde_sample_freq` steps; min_std does not apply).
 
     Returns:
         PPOModels: `actor` a ProbabilisticActor reading "observation" and writing "loc",
@@ -127,19 +217,21 @@ def make_models(
         orthogonal_init(actor_mlp, head_gain=0.01)
         orthogonal_init(critic_mlp, head_gain=1.0)
     actor_net = nn.Sequential(obs_norm, actor_mlp)
-    head = GaussianHead(actor_net, action_dim, init_std, min_std)
-    actor = ProbabilisticActor(
-        TensorDictModule(
-            head,
-            in_keys=["observation"],
-            out_keys=["loc", "scale"],
-        ),
-        in_keys=["loc", "scale"],
-        spec=action_spec,
-        distribution_class=IndependentNormal,
-        return_log_prob=True,
-        default_interaction_type=ExplorationType.RANDOM,
-    )
+    actor_kwargs = {
+        "in_keys": ["loc", "scale"],
+        "spec": action_spec,
+        "distribution_class": IndependentNormal,
+        "return_log_prob": True,
+        "default_interaction_type": ExplorationType.RANDOM,
+    }
+    if exploration == "gsde":
+        head = StateDependentHead(actor_net, action_dim, init_std)
+        actor = GSDEActor(head, sde_sample_freq, **actor_kwargs)
+    else:
+        head = GaussianHead(actor_net, action_dim, init_std, min_std)
+        actor = ProbabilisticActor(
+            TensorDictModule(head, in_keys=["observation"], out_keys=["loc", "scale"]), **actor_kwargs
+        )
     critic = ValueOperator(
         nn.Sequential(obs_norm, critic_mlp),
         in_keys=["observation"],
