@@ -10,7 +10,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from tests.test_ppo_trust_region import fixed_batch, make_config, make_learner
+from tests.test_ppo_trust_region import fixed_batch, make_config, make_learner, train_watching_updates
 
 
 @pytest.fixture(scope="module")
@@ -87,9 +87,6 @@ def test_an_update_moves_sigma_and_keeps_the_trust_region_measured(env):
 
 
 def test_the_warm_start_centres_the_std_on_init_std(tmp_path):
-    from footsteps.training.loop import Trainer
-    from footsteps.training.stop import StopRequest
-
     cfg = make_config(
         "algo.exploration=gsde",
         "algo.obs_norm_warmup_frames=64",
@@ -98,20 +95,7 @@ def test_the_warm_start_centres_the_std_on_init_std(tmp_path):
         "algo.minibatch_size=64",
         "arch.init_std=0.2",
     )
-    trainer = Trainer(cfg, tmp_path / "run")
-    seen = []
-    real_update = trainer.learner.update
-
-    def checked(batch, stop):
-        seen.append(float(batch["scale"].mean()))
-        return real_update(batch, stop)
-
-    trainer.learner.update = checked
-    try:
-        with StopRequest() as stop:
-            trainer.train(stop)
-    finally:
-        trainer.close()
+    seen = train_watching_updates(cfg, tmp_path / "run", lambda learner, batch: float(batch["scale"].mean()))
     # the first batch's std is near init_std (centred on the warm-up states, not these)
     assert seen and 0.1 < seen[0] < 0.4
     state = torch.load(tmp_path / "run" / "checkpoints" / "checkpoint.pt", weights_only=True)

@@ -244,25 +244,32 @@ def test_the_std_floor_holds(env):
     assert torch.allclose(data["scale"], torch.full_like(data["scale"], 0.2))
 
 
-def test_observation_statistics_exist_before_the_first_update(tmp_path):
+def train_watching_updates(cfg, run_dir, watch) -> list:
+    """Train `cfg` into `run_dir` and return watch(learner, batch) of each batch, taken just
+    before the learner's update sees it."""
     from footsteps.training.loop import Trainer
     from footsteps.training.stop import StopRequest
 
-    cfg = make_config("algo.obs_norm_warmup_frames=64", "algo.total_frames=512", "algo.frames_per_batch=512")
-    trainer = Trainer(cfg, tmp_path / "run")
+    trainer = Trainer(cfg, run_dir)
     seen = []
     real_update = trainer.learner.update
 
-    def checked(batch, stop):
-        seen.append(float(trainer.learner.obs_norm.stats.count))
+    def watched(batch, stop):
+        seen.append(watch(trainer.learner, batch))
         return real_update(batch, stop)
 
-    trainer.learner.update = checked
+    trainer.learner.update = watched
     try:
         with StopRequest() as stop:
             trainer.train(stop)
     finally:
         trainer.close()
+    return seen
+
+
+def test_observation_statistics_exist_before_the_first_update(tmp_path):
+    cfg = make_config("algo.obs_norm_warmup_frames=64", "algo.total_frames=512", "algo.frames_per_batch=512")
+    seen = train_watching_updates(cfg, tmp_path / "run", lambda learner, batch: float(learner.obs_norm.stats.count))
     assert seen and seen[0] >= 64  # the first batch was collected and trained on with statistics
     state = torch.load(tmp_path / "run" / "checkpoints" / "checkpoint.pt", weights_only=True)
     counts = [float(v) for k, v in state["policy"].items() if k.endswith("stats.count")]
