@@ -166,5 +166,10 @@ def test_pixel_render_transform_and_video_recorder_record_the_env(tmp_path):
 
         with imageio.get_reader(tmp_path / "walk.mp4") as reader:
             assert sum(1 for _ in reader) == 6
+        # beside it the filmstrip: all 6 frames (fewer than 8) at half size, the first at the left
+        strip = imageio.imread(tmp_path / "walk-filmstrip.png")
+        assert strip.shape == (24, 6 * 32, 3)
+        first = np.asarray(frames[0].permute(1, 2, 0), dtype=float)[::2, ::2]
+        assert np.abs(strip[:, :32].astype(float) - first).mean() < 20
     finally:
         base.close()

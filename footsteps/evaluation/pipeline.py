@@ -2,7 +2,7 @@
 
 Outputs (default <run>/eval/): metrics.json (everything), metrics.csv (one row per mode),
 episodes.csv (one row per episode), table8_1.csv, phases.csv (Fig 8.4's segments),
-plots/*.png, videos/<mode>.mp4 and report.html.
+plots/*.png, videos/<mode>.mp4 (with <mode>-filmstrip.png) and report.html.
 """
 
 from __future__ import annotations

@@ -93,12 +93,27 @@ def draw_overlay(frame: np.ndarray, text: str) -> np.ndarray:
     return np.array(image)  # a writable copy (torch.as_tensor warns on a read-only array)
 
 
+def filmstrip(frames: np.ndarray, count: int = 8, scale: float = 0.5) -> np.ndarray:
+    """`count` evenly spaced frames of [T, H, W, 3] uint8 `frames` (the first and the last among
+    them), each shrunk by `scale`, side by side: an episode at a glance where a video does not
+    play (a README, a printed page)."""
+    from PIL import Image
+
+    picks = np.unique(np.linspace(0, len(frames) - 1, num=min(count, len(frames))).round().astype(int))
+    height, width = frames.shape[1:3]
+    size = (max(1, round(width * scale)), max(1, round(height * scale)))
+    tiles = [np.asarray(Image.fromarray(np.ascontiguousarray(frames[i])).resize(size, Image.BILINEAR)) for i in picks]
+    return np.concatenate(tiles, axis=1)
+
+
 class Mp4Sink:
-    """What VideoRecorder.dump() writes to (its `logger`): one H.264 MP4 file."""
+    """What VideoRecorder.dump() writes to (its `logger`): one H.264 MP4 file, and beside it
+    `<name>-filmstrip.png` (filmstrip)."""
 
     def __init__(self, path: str | Path, fps: float):
         self.path, self.fps = Path(path), float(fps)
         self.written: Path | None = None
+        self.filmstrip: Path | None = None
 
     def log_video(self, name: str, video, step=None, **kwargs) -> None:
         import imageio.v2 as imageio
@@ -115,6 +130,10 @@ class Mp4Sink:
             ffmpeg_log_level="error",
         )
         self.written = self.path
+        from PIL import Image
+
+        self.filmstrip = self.path.with_name(f"{self.path.stem}-filmstrip.png")
+        Image.fromarray(filmstrip(frames)).save(self.filmstrip)
 
 
 class EpisodeVideo:
