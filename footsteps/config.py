@@ -51,6 +51,9 @@ class ArchConfig:
     # stand target near a limit does not clip half the samples; footsteps.envs.transforms).
     # Not set by the arch files, so configs saved before it load as affine.
     action_map: str = "affine"
+    # arch=simple: the actuators the policy drives, all | legs_and_trunk (23) | legs (14); the
+    # others hold their offset's target (footsteps.envs.transforms.JointSubset).
+    action_joints: str = "all"
 
 
 @dataclass

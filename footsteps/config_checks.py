@@ -590,6 +590,7 @@ def _action_option_problems(get: Callable[..., Any]) -> list[str]:
     action_map = get("arch.action_map")
     if action_map is not None and action_map not in ACTION_MAPS:
         problems.append(f"arch.action_map={action_map!r} is not one of {list(ACTION_MAPS)}")
+    problems += _action_joints_problems(get)
     for name, term in dict(get("reward.terms") or {}).items():
         mean = dict(_get(term, "params", None) or {}).get("mean_action", False)
         if mean not in (True, False):
@@ -611,6 +612,32 @@ def _action_option_problems(get: Callable[..., Any]) -> list[str]:
     return problems + _decoder_arch_problems(get)
 
 
+def _action_joints_problems(get: Callable[..., Any]) -> list[str]:
+    """arch.action_joints: a known subset, and nothing that needs all 56 actions from the policy
+    (the mirror loss's joint permutation, a reward term on the policy's mean action)."""
+    from footsteps.envs.transforms import ACTION_JOINTS
+
+    joints = get("arch.action_joints", "all")
+    if joints not in ACTION_JOINTS:
+        return [f"arch.action_joints={joints!r} is not one of {list(ACTION_JOINTS)}"]
+    if joints == "all":
+        return []
+    problems = []
+    mirror = get("algo.mirror_coef")
+    if _finite(mirror) and mirror > 0:
+        problems.append(
+            f"algo.mirror_coef={mirror!r} with arch.action_joints={joints}: the mirror loss permutes all "
+            "56 joint targets; set algo.mirror_coef=0 or arch.action_joints=all"
+        )
+    for name, term in dict(get("reward.terms") or {}).items():
+        if dict(_get(term, "params", None) or {}).get("mean_action") is True and _get(term, "weight", 0.0) != 0:
+            problems.append(
+                f"reward.terms.{name}.params.mean_action=true with arch.action_joints={joints}: the mean "
+                f"action covers the driven joints only; set reward.terms.{name}.params.mean_action=false"
+            )
+    return problems
+
+
 def _decoder_arch_problems(get: Callable[..., Any]) -> list[str]:
     """The env's action box against arch.action_bound (footsteps.learners.action_space), and the
     joint-target map a decoder arch leaves alone (footsteps.envs.factory.make_env)."""
@@ -626,7 +653,12 @@ def _decoder_arch_problems(get: Callable[..., Any]) -> list[str]:
         problems.append(f"arch.action_bound={bound!r} but the env's action box is +-{box:g} ({where}); {fix}")
     if decoder is None:
         return problems
-    for key, identity in (("arch.action_offset", "zero"), ("arch.action_scale", 1.0), ("arch.action_map", "affine")):
+    for key, identity in (
+        ("arch.action_offset", "zero"),
+        ("arch.action_scale", 1.0),
+        ("arch.action_map", "affine"),
+        ("arch.action_joints", "all"),
+    ):
         value = get(key, identity)
         if value != identity and (isinstance(value, str) or _finite(value)):
             problems.append(

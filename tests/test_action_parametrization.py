@@ -93,3 +93,52 @@ def test_bad_action_parametrization_is_a_clear_error():
         make_env(EnvConfig(num_envs=1), action_offset="default")
     with pytest.raises(ValueError, match="arch.action_scale must be > 0"):
         make_env(EnvConfig(num_envs=1, num_threads=1), action_offset="stand", action_scale=0.0)
+
+
+def test_action_joints_drive_a_subset_and_hold_the_rest_at_the_offset():
+    """arch.action_joints=legs: a 14-dim action lands on the leg actuators, the other 42 get a zero
+    action (the stand pose with the stand offset): the same simulation as the full action
+    with those zeros filled in."""
+    from footsteps.envs.transforms import LEGS
+
+    cfg = EnvConfig(num_envs=2, num_threads=1)
+    legs = make_env(cfg, STANDING, seed=4, action_offset="stand", action_scale=0.5, action_joints="legs")
+    full = make_env(cfg, STANDING, seed=4, action_offset="stand", action_scale=0.5)
+    try:
+        assert legs.action_spec.shape == (2, 14)
+        assert legs.base_env.action_spec.shape == (2, 56)
+        names = full.base_env.actuator_names
+        index = torch.tensor([names.index(j) for j in LEGS])
+        a = torch.linspace(-1, 1, 14).expand(2, 14)
+        spread = torch.zeros(2, 56)
+        spread[:, index] = a
+        moved, _ = rollout(legs, [a] * 4)
+        expected, _ = rollout(full, [spread] * 4)
+        torch.testing.assert_close(moved, expected, rtol=0, atol=0)
+        held, _ = rollout(legs, [torch.zeros(2, 14)] * 4)
+        assert (held - moved).abs().max() > 1e-4  # the legs' actions do act
+    finally:
+        legs.close()
+        full.close()
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["arch.action_joints=arms"], "arch.action_joints='arms' is not one of"),
+        (["arch=locomotion", "arch.action_joints=legs"], "arch.action_joints='legs' applies to joint-target actions"),
+        (["arch.action_joints=legs", "algo.mirror_coef=0.1"], "the mirror loss permutes all 56"),
+        (
+            ["arch.action_joints=legs_and_trunk", "+reward.terms.action.params.mean_action=true"],
+            "reward.terms.action.params.mean_action=true with arch.action_joints=legs_and_trunk",
+        ),
+    ],
+)
+def test_bad_action_joints_are_refused(overrides, message):
+    from footsteps.config_checks import ConfigError, check_config
+    from tests.test_ppo_trust_region import make_config
+
+    with pytest.raises(ConfigError, match=message):
+        check_config(make_config(*overrides))
+    with pytest.raises(ValueError, match="arch.action_joints must be one of"):
+        make_env(EnvConfig(num_envs=1, num_threads=1), action_joints="arms")

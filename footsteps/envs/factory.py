@@ -10,7 +10,9 @@ from torchrl.envs.transforms import Transform
 from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
 from footsteps.envs.footstep_env import FootstepEnv
 from footsteps.envs.transforms import (
+    ACTION_JOINTS,
     ACTION_MAPS,
+    JointSubset,
     JointTargetAffine,
     ObservationAssembly,
     WeightedRewardSum,
@@ -36,6 +38,7 @@ def make_env(
     action_offset: str = "zero",
     action_scale: float = 1.0,
     action_map: str = "affine",
+    action_joints: str = "all",
 ) -> TransformedEnv:
     """FootstepEnv + (LowLevelDecoder) + (JointTargetAffine) + WeightedRewardSum + ObservationAssembly.
 
@@ -61,6 +64,9 @@ def make_env(
         action_offset: "zero" | "stand", the joint targets a zero action gives (arch=simple).
         action_scale: joint targets per unit of action (arch=simple).
         action_map: "affine" | "asymmetric" (arch=simple), see above.
+        action_joints: "all" | "legs_and_trunk" | "legs" (arch=simple): the actuators the
+            policy drives (footsteps.envs.transforms.JointSubset); the rest get a zero action,
+            their offset's target.
 
     Returns:
         TransformedEnv over the FootstepEnv (batch size [env.num_envs]). The policy reads
@@ -83,6 +89,8 @@ def make_env(
         raise ValueError(f"arch.action_offset must be one of {ACTION_OFFSETS} (got {action_offset!r})")
     if action_map not in ACTION_MAPS:
         raise ValueError(f"arch.action_map must be one of {ACTION_MAPS} (got {action_map!r})")
+    if action_joints not in ACTION_JOINTS:
+        raise ValueError(f"arch.action_joints must be one of {list(ACTION_JOINTS)} (got {action_joints!r})")
     env, reward = env or EnvConfig(), reward or RewardConfig()
     mapped = action_offset != "zero" or action_scale != 1.0 or action_map != "affine"
     mean_action = uses_mean_action(reward)
@@ -90,6 +98,11 @@ def make_env(
         raise ValueError(
             "arch.action_offset / arch.action_scale / arch.action_map apply to joint-target "
             "actions (arch=simple); a decoder arch outputs latents: leave them at zero / 1.0 / affine"
+        )
+    if action_joints != "all" and (decoder is not None or mean_action):
+        raise ValueError(
+            f"arch.action_joints={action_joints} drives a subset of the joint targets (arch=simple, "
+            "no reward params.mean_action): leave it at all with a decoder arch or mean_action"
         )
     if mean_action and decoder is not None:
         raise ValueError(
@@ -106,6 +119,8 @@ def make_env(
         transforms.append(
             JointTargetAffine(torch.as_tensor(offset), action_scale, action_map=action_map, map_mean=mean_action)
         )
+    if ACTION_JOINTS[action_joints] is not None:  # after the affine map: its inverse runs first
+        transforms.append(JointSubset(base.actuator_names, ACTION_JOINTS[action_joints]))
     frames = (lambda: base.curriculum_frames) if ramps else None
     transforms += [
         WeightedRewardSum(weights, ramp_frames=ramps, frames=frames),

@@ -6,7 +6,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Composite, Unbounded
+from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs.transforms import CatTensors, Transform
 
 
@@ -144,6 +144,63 @@ class JointTargetAffine(Transform):
         if mean is not None and mean.shape == tensordict.get(self.in_keys_inv[0]).shape:
             tensordict.set(MEAN_ACTION_KEY, self.joint_targets(mean))
         return tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase):
+        return tensordict_reset
+
+
+# arch.action_joints: which of the walker's 56 actuators the policy drives (arch=simple). The
+# others get a zero action, which JointTargetAffine maps to their offset (the stand pose with
+# arch.action_offset=stand): held, not limp.
+LEGS = tuple(
+    f"{side}{joint}"
+    for side in "lr"
+    for joint in ("femurrx", "femurry", "femurrz", "tibiarx", "footrx", "footrz", "toesrx")
+)
+TRUNK = tuple(f"{part}{axis}" for part in ("lowerback", "upperback", "thorax") for axis in ("rx", "ry", "rz"))
+ACTION_JOINTS = {"all": None, "legs_and_trunk": LEGS + TRUNK, "legs": LEGS}
+
+
+class JointSubset(Transform):
+    """The policy's action covers `driven` of the env's actuators (arch.action_joints); on its way
+    into the env it is spread into the full action with zeros for the rest. A diagnostic of
+    how the policy's action dimension limits learning (PPO's likelihood-ratio gradient grows
+    noisier with every dimension it explores in), and a lower-body controller. It goes after
+    JointTargetAffine in the stack, so its inverse runs first: the affine map sees 56 dims."""
+
+    def __init__(self, actuator_names: Sequence[str], driven: Sequence[str], action_key: str = "action"):
+        super().__init__(in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key])
+        names = list(actuator_names)
+        unknown = [j for j in driven if j not in names]
+        if unknown:
+            raise ValueError(f"arch.action_joints: the walker has no actuators {unknown} (actuators: {names})")
+        self.register_buffer("index", torch.tensor([names.index(j) for j in driven], dtype=torch.long))
+        self.full_size = len(names)
+
+    def transform_action_spec(self, action_spec):
+        if isinstance(action_spec, Composite):
+            action_spec = action_spec.clone()
+            key = self.in_keys_inv[0]
+            action_spec[key] = self.transform_action_spec(action_spec[key])
+            return action_spec
+        if action_spec.shape[-1] != self.full_size:
+            raise ValueError(
+                f"JointSubset: the env's action has {action_spec.shape[-1]} dims, the walker {self.full_size} actuators"
+            )
+        low = action_spec.space.low[..., self.index]
+        high = action_spec.space.high[..., self.index]
+        return Bounded(
+            low=low,
+            high=high,
+            shape=(*action_spec.shape[:-1], len(self.index)),
+            dtype=action_spec.dtype,
+            device=action_spec.device,
+        )
+
+    def _inv_apply_transform(self, action: torch.Tensor) -> torch.Tensor:
+        full = action.new_zeros((*action.shape[:-1], self.full_size))
+        full[..., self.index.to(action.device)] = action
+        return full
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase):
         return tensordict_reset

@@ -86,6 +86,7 @@ def make_env(cfg: Config, seed: int | None = None, env_cfg=None) -> TransformedE
         action_offset=cfg.arch.action_offset,
         action_scale=cfg.arch.action_scale,
         action_map=cfg.arch.action_map,
+        action_joints=cfg.arch.action_joints,
     )
     # The return, and each (unweighted) reward term summed over the episode so far: read where
     # an episode ends, they are train/episode_reward and train/episode_reward_terms/<name>.
