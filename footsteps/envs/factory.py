@@ -28,6 +28,33 @@ def uses_mean_action(reward: RewardConfig) -> bool:
     )
 
 
+def _check_action_options(
+    action_offset: str, action_map: str, action_joints: str, decoded: bool, mapped: bool, mean_action: bool
+) -> None:
+    """make_env's action options against each other and the arch (`decoded`: a decoder arch)."""
+    if action_offset not in ACTION_OFFSETS:
+        raise ValueError(f"arch.action_offset must be one of {ACTION_OFFSETS} (got {action_offset!r})")
+    if action_map not in ACTION_MAPS:
+        raise ValueError(f"arch.action_map must be one of {ACTION_MAPS} (got {action_map!r})")
+    if action_joints not in ACTION_JOINTS:
+        raise ValueError(f"arch.action_joints must be one of {list(ACTION_JOINTS)} (got {action_joints!r})")
+    if mapped and decoded:
+        raise ValueError(
+            "arch.action_offset / arch.action_scale / arch.action_map apply to joint-target "
+            "actions (arch=simple); a decoder arch outputs latents: leave them at zero / 1.0 / affine"
+        )
+    if action_joints != "all" and (decoded or mean_action):
+        raise ValueError(
+            f"arch.action_joints={action_joints} drives a subset of the joint targets (arch=simple, "
+            "no reward params.mean_action): leave it at all with a decoder arch or mean_action"
+        )
+    if mean_action and decoded:
+        raise ValueError(
+            "reward params.mean_action needs the policy's mean as joint targets (arch=simple); "
+            "with a decoder arch the mean is a latent: set mean_action=false"
+        )
+
+
 def make_env(
     env: EnvConfig | None = None,
     task: TaskConfig | None = None,
@@ -85,30 +112,10 @@ def make_env(
         RuntimeError: a cuda `device` without a CUDA GPU, or env.backend=warp without MuJoCo
             Warp installed (footsteps.sim.backend.make_physics_batch).
     """
-    if action_offset not in ACTION_OFFSETS:
-        raise ValueError(f"arch.action_offset must be one of {ACTION_OFFSETS} (got {action_offset!r})")
-    if action_map not in ACTION_MAPS:
-        raise ValueError(f"arch.action_map must be one of {ACTION_MAPS} (got {action_map!r})")
-    if action_joints not in ACTION_JOINTS:
-        raise ValueError(f"arch.action_joints must be one of {list(ACTION_JOINTS)} (got {action_joints!r})")
     env, reward = env or EnvConfig(), reward or RewardConfig()
     mapped = action_offset != "zero" or action_scale != 1.0 or action_map != "affine"
     mean_action = uses_mean_action(reward)
-    if mapped and decoder is not None:
-        raise ValueError(
-            "arch.action_offset / arch.action_scale / arch.action_map apply to joint-target "
-            "actions (arch=simple); a decoder arch outputs latents: leave them at zero / 1.0 / affine"
-        )
-    if action_joints != "all" and (decoder is not None or mean_action):
-        raise ValueError(
-            f"arch.action_joints={action_joints} drives a subset of the joint targets (arch=simple, "
-            "no reward params.mean_action): leave it at all with a decoder arch or mean_action"
-        )
-    if mean_action and decoder is not None:
-        raise ValueError(
-            "reward params.mean_action needs the policy's mean as joint targets (arch=simple); "
-            "with a decoder arch the mean is a latent: set mean_action=false"
-        )
+    _check_action_options(action_offset, action_map, action_joints, decoder is not None, mapped, mean_action)
     base = FootstepEnv(env, task, reward, seed=seed, device=device)
     weights = {name: term.weight for name, term in reward.terms.items()}
     ramps = {name: term.ramp_frames for name, term in reward.terms.items() if term.ramp_frames}
