@@ -602,6 +602,12 @@ def _action_option_problems(get: Callable[..., Any]) -> list[str]:
                 "decoder arch's mean action is a latent, not joint targets; set "
                 f"reward.terms.{name}.params.mean_action=false"
             )
+        elif mean and _get(term, "weight", 0.0) != 0 and get("arch.action_joints", "all") != "all":
+            joints = get("arch.action_joints")
+            problems.append(
+                f"reward.terms.{name}.params.mean_action=true with arch.action_joints={joints}: the mean "
+                f"action covers the driven joints only; set reward.terms.{name}.params.mean_action=false"
+            )
         elif mean and _get(term, "weight", 0.0) != 0 and get("algo.name") == "sac":
             # the term reads the Gaussian's loc as the mean action; SAC's loc is before the tanh
             problems.append(
@@ -613,8 +619,8 @@ def _action_option_problems(get: Callable[..., Any]) -> list[str]:
 
 
 def _action_joints_problems(get: Callable[..., Any]) -> list[str]:
-    """arch.action_joints: a known subset, and nothing that needs all 56 actions from the policy
-    (the mirror loss's joint permutation, a reward term on the policy's mean action)."""
+    """arch.action_joints: a known subset, and no mirror loss (it permutes all 56 actions; a
+    reward term on the mean action is _action_option_problems')."""
     from footsteps.envs.transforms import ACTION_JOINTS
 
     joints = get("arch.action_joints", "all")
@@ -629,12 +635,6 @@ def _action_joints_problems(get: Callable[..., Any]) -> list[str]:
             f"algo.mirror_coef={mirror!r} with arch.action_joints={joints}: the mirror loss permutes all "
             "56 joint targets; set algo.mirror_coef=0 or arch.action_joints=all"
         )
-    for name, term in dict(get("reward.terms") or {}).items():
-        if dict(_get(term, "params", None) or {}).get("mean_action") is True and _get(term, "weight", 0.0) != 0:
-            problems.append(
-                f"reward.terms.{name}.params.mean_action=true with arch.action_joints={joints}: the mean "
-                f"action covers the driven joints only; set reward.terms.{name}.params.mean_action=false"
-            )
     return problems
 
 

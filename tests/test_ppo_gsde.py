@@ -38,7 +38,7 @@ def test_the_noise_is_a_held_linear_function_of_the_features(env):
             policy(td)
             phi = head.features(td["observation"])
             offset = td["action"] - td["loc"]
-            held = policy._sde["noise"]  # [envs, features, actions]
+            held = policy._noise.matrix  # [envs, features, actions]
             assert torch.allclose(offset, (phi.unsqueeze(-2) @ held).squeeze(-2), atol=1e-6)
             offsets.append((td["observation"], held.clone()))
     draws = [held for _, held in offsets]

@@ -87,45 +87,64 @@ class StateDependentHead(nn.Module):
             mean_scale = self.scale_of(self.features(observation)).mean()
             self.log_std.add_(math.log(init_std) - math.log(float(mean_scale)))
 
+    def parts(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(loc, scale, phi) from one pass through the network."""
+        features = self._hidden(observation)
+        detached = features.detach()
+        return self.net[-1][-1](features), self.scale_of(detached), detached
+
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        hidden = self._hidden(observation)
-        return self.net[-1][-1](hidden), self.scale_of(hidden.detach())
+        loc, scale, _ = self.parts(observation)
+        return loc, scale
+
+
+class HeldNoise:
+    """gSDE's exploration matrices E ~ N(0, sigma^2), one per env, drawn again every `freq`
+    draws (SB3's sde_sample_freq) or when the batch of envs changes shape. Exploration state,
+    not a weight: not in any state_dict, not sent to collector workers, drawn afresh (from
+    torch's random stream) after a resume."""
+
+    def __init__(self, freq: int):
+        self.freq, self.calls, self.matrix = int(freq), 0, None
+
+    def get(self, shape: tuple[int, ...], sigma: torch.Tensor) -> torch.Tensor:
+        if self.matrix is None or self.matrix.shape != shape or self.calls % self.freq == 0:
+            self.matrix = torch.randn(shape, device=sigma.device, dtype=sigma.dtype) * sigma
+            self.calls = 0
+        self.calls += 1
+        return self.matrix
 
 
 class GSDEActor(ProbabilisticActor):
     """The ProbabilisticActor of a StateDependentHead whose exploring actions are mu(s) + phi(s) @ E
-    with E ~ N(0, sigma^2) held per env for `sample_freq` calls (SB3's sde_sample_freq), their
-    log-probabilities those of N(loc, scale). get_dist, which the loss uses, is the parent's.
-    E is exploration state, not a weight: it is neither in the state_dict nor sent to collector
-    workers, and it is drawn again (from torch's random stream) after a resume or when the batch
-    of envs changes shape."""
+    (E from HeldNoise), their log-probabilities those of N(loc, scale); under a deterministic
+    exploration type the action is loc. get_dist, which the loss uses, is the parent's; forward
+    runs the network once per call (the parent's would sample a Gaussian action to be replaced)."""
 
     def __init__(self, head: StateDependentHead, sample_freq: int, **kwargs):
         super().__init__(TensorDictModule(head, in_keys=["observation"], out_keys=["loc", "scale"]), **kwargs)
-        log_prob_key = next(k for k in self.out_keys if k not in ("loc", "scale", "action"))
-        self._sde = {"head": head, "freq": int(sample_freq), "calls": 0, "noise": None, "log_prob_key": log_prob_key}
+        self._log_prob_key = next(k for k in self.out_keys if k not in ("loc", "scale", "action"))
+        self._noise = HeldNoise(sample_freq)
+
+    @property
+    def head(self) -> StateDependentHead:
+        return self.module[0].module  # the TensorDictModule __init__ built around it
 
     def forward(self, tensordict, *args, **kwargs):
-        out = super().forward(tensordict, *args, **kwargs)
-        if exploration_type() not in (ExplorationType.RANDOM, None):
-            return out  # the mean (evaluation), as the parent gives it
-        head, sde = self._sde["head"], self._sde
-        features = head.features(out.get("observation"))
-        shape = (*features.shape[:-1], head.feature_dim, head.log_std.shape[-1])
-        noise = sde["noise"]
-        if noise is None or noise.shape != shape or sde["calls"] % sde["freq"] == 0:
+        head = self.head
+        loc, scale, features = head.parts(tensordict.get("observation"))
+        if exploration_type() in (ExplorationType.RANDOM, None):
             with torch.no_grad():
-                sigma = head.log_std.exp()
-                noise = torch.randn(shape, device=sigma.device, dtype=sigma.dtype) * sigma
-            sde["noise"], sde["calls"] = noise, 0
-        sde["calls"] += 1
-        with torch.no_grad():
-            loc, scale = out.get("loc"), out.get("scale")
-            action = loc + (features.unsqueeze(-2) @ noise).squeeze(-2)
-            log_prob = torch.distributions.Normal(loc, scale).log_prob(action).sum(-1)
-        out.set("action", action)
-        out.set(sde["log_prob_key"], log_prob)
-        return out
+                shape = (*features.shape[:-1], head.feature_dim, head.log_std.shape[-1])
+                noise = self._noise.get(shape, head.log_std.exp())
+                action = loc + (features.unsqueeze(-2) @ noise).squeeze(-2)
+        else:
+            action = loc  # the mean (evaluation)
+        tensordict.set("loc", loc)
+        tensordict.set("scale", scale)
+        tensordict.set("action", action)
+        tensordict.set(self._log_prob_key, torch.distributions.Normal(loc, scale).log_prob(action).sum(-1))
+        return tensordict
 
 
 def _mlp(in_features: int, out_features: int, hidden: list[int], activation: str) -> MLP:
