@@ -62,6 +62,7 @@ LOSS_KEYS = {
     "explained_variance": "train/explained_variance",
     "lr": "loss/lr",
     "kl": "train/kl",
+    "kl_obs_norm": "train/kl_obs_norm",  # PPO: the policy's move from the statistics' update alone
     "clip_fraction": "train/clip_fraction",  # PPO's trust region
     "q_mean": "train/q_mean",
     "alpha": "train/alpha",
@@ -231,6 +232,7 @@ def run_one(
         run.setdefault("resumes", []).append({**resume, "overrides": overrides})
         run["records"] = kept
         run["config"] = config  # only settings that may change on resume differ (resume_check)
+    run["frames_before"] = trainer.frames_before  # init_from's chain: the plot's x offset
     run["complete"] = False
     # A resumed run's clock goes on from its last record; its first window holds only new batches.
     wall_before = run["records"][-1]["wall_s"] if run["records"] else 0.0
@@ -266,6 +268,9 @@ def run_one(
         row["load1"] = os.getloadavg()[0]  # the machine's 1-minute load: other runs share the cores
         for name, key in LOSS_KEYS.items():
             row[name] = float(metrics[key]) if key in metrics else None
+        for key, value in metrics.items():  # each reward term's mean per step, unweighted
+            if key.startswith("train/reward_terms/"):
+                row["term_" + key.rsplit("/", 1)[-1]] = float(value)
         if eval_every > 0 and row["frames"] >= evaluation["next"]:
             t0 = time.perf_counter()
             row["eval"] = evaluate_unassisted(cfg, trainer.policy, eval_episodes, seed + 10_000)
@@ -303,10 +308,13 @@ def plot(result: dict, path: Path) -> None:
         ("reward", "mean reward / step"),
     )
     fig, axes = plt.subplots(1, len(panels) + 1, figsize=(4.2 * (len(panels) + 1), 3.4))
+    chained = any(run.get("frames_before") for run in result["runs"])
+    x_label = "frames [M] since scratch (init_from's included)" if chained else "frames [M]"
     wall_ax = axes[-1]  # learners compared at equal wall time on the same machine
     for run in result["runs"]:
         rec = run["records"]
-        frames = [r["frames"] / 1e6 for r in rec]
+        before = run.get("frames_before", 0)  # an init_from run's curve goes on where its start's ended
+        frames = [(before + r["frames"]) / 1e6 for r in rec]
         assisted = [bool(r.get("balance_assist")) for r in rec]
         # dashed while the balance assist helped, up to the first unassisted record
         dashed = [a or (i > 0 and assisted[i - 1]) for i, a in enumerate(assisted)]
@@ -322,7 +330,7 @@ def plot(result: dict, path: Path) -> None:
             )
             if any(assisted):
                 ax.plot(frames, [v if d else math.nan for v, d in zip(values, dashed)], ls="--", color=line.get_color())
-            ax.set_xlabel("frames [M]")
+            ax.set_xlabel(x_label)
             ax.set_title(label, fontsize=10)
         _plot_training_footsteps_by_mode(axes[2], rec, frames, line.get_color())
         # the unassisted deterministic evaluations (--eval-every), one marker per mode: a mean over
@@ -331,9 +339,9 @@ def plot(result: dict, path: Path) -> None:
         footstep_modes = _footstep_modes(evaluated_modes)
         for mode in evaluated_modes:
             marker = dict(ls="none", marker=_MODE_MARKERS.get(mode, "o"), ms=4, mfc="none", color=line.get_color())
-            axes[0].plot(*_eval_points(rec, mode, "episode_length", "frames", 1e6), **marker)
+            axes[0].plot(*_eval_points(rec, mode, "episode_length", "frames", 1e6, before), **marker)
             if mode in footstep_modes:
-                axes[2].plot(*_eval_points(rec, mode, "footsteps_reached", "frames", 1e6), **marker)
+                axes[2].plot(*_eval_points(rec, mode, "footsteps_reached", "frames", 1e6, before), **marker)
             wall_ax.plot(*_eval_points(rec, mode, "episode_length", "wall_s", 3600), **marker)
         hours = [r["wall_s"] / 3600 for r in rec]
         wall_ax.plot(hours, [_num(r.get("episode_length")) for r in rec], color=line.get_color())
@@ -370,8 +378,12 @@ def _evaluated_modes(records: list[dict]) -> list[str]:
     return sorted({mode for r in records for mode in (r.get("eval") or {})})
 
 
-def _eval_points(records: list[dict], mode: str, key: str, x_key: str, x_unit: float) -> tuple[list, list]:
-    points = [(r[x_key] / x_unit, _num(r["eval"][mode][key])) for r in records if mode in (r.get("eval") or {})]
+def _eval_points(
+    records: list[dict], mode: str, key: str, x_key: str, x_unit: float, x_offset: float = 0.0
+) -> tuple[list, list]:
+    points = [
+        ((x_offset + r[x_key]) / x_unit, _num(r["eval"][mode][key])) for r in records if mode in (r.get("eval") or {})
+    ]
     return tuple(map(list, zip(*points))) if points else ([], [])
 
 
@@ -475,6 +487,8 @@ def markdown_table(paths: list[Path]) -> str:
                 for n in names
             ]
             state = "" if run["complete"] else " (stopped)"
+            if run.get("frames_before"):
+                state += f" after init_from's {run['frames_before']:,}"
             lines.append(
                 f"| {run['recipe']} | {run['seed']} | {' '.join(sets) or '-'} | {last['frames']:,}{state} | "
                 f"{last['wall_s']:.0f} | "

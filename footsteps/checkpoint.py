@@ -146,6 +146,11 @@ _COMMON = {
 }
 REQUIRED_KEYS = tuple(_COMMON)
 LEARNER_KEY = "learner"
+# Entries that checkpoints of older runs lack: key -> (test, what it must be)
+_OPTIONAL = {
+    # the frames of the init_from chain before this run (a fresh run from scratch: 0)
+    "frames_before": _COMMON["frames"],
+}
 
 
 def _show(value: Any) -> str:
@@ -190,8 +195,8 @@ def check_checkpoint_state(state: dict, path: str | Path) -> None:
             f"entr{'ies' if len(missing) > 1 else 'y'}: it is not a complete footsteps training "
             f"checkpoint (damaged, or written by something else); {_FIX}"
         )
-    for key, (ok, kind) in _COMMON.items():
-        if not ok(state[key]):
+    for key, (ok, kind) in {**_COMMON, **_OPTIONAL}.items():
+        if key in state and not ok(state[key]):
             raise CheckpointError(
                 f"{path}: the checkpoint's {key!r} entry is {_show(state[key])}, but "
                 f"must be {kind}: the file is damaged; {_FIX}"

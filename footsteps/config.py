@@ -107,6 +107,21 @@ class PPOConfig(AlgoConfig):
     # footsteps/learners/ppo/models.py).
     exploration: str = "white"
     sde_sample_freq: int = 4
+    # The first this many frames of a run train the value function alone (every minibatch of
+    # every epoch; the policy is not stepped). For fine-tuning a policy with init_from whose
+    # critic is untrained: its advantages would otherwise undo the policy (docs/learning.md,
+    # twelfth session). 0: off.
+    value_warmup_frames: int = 0
+    # The observation statistics update after the updates of a run's first this many frames
+    # only, then hold (rsl_rl's EmpiricalNormalization `until`); null: after every update (SB3's).
+    # Every change of them moves the policy outside the trust region, unmeasured: one 4,096-frame
+    # batch moved a policy that stands by a KL of 0.22 (docs/learning.md, twelfth session).
+    # 0: never past the warm start's (or init_from's) statistics.
+    obs_norm_frames: Optional[int] = None
+    # true: each update of the statistics re-expresses the actor's and critic's input layers in
+    # them (W diag(s'/s), b + W (m' - m) / s), so the networks compute the same function of the
+    # raw observation: the normalization follows the data without moving the policy.
+    obs_norm_preserve: bool = False
 
 
 @dataclass

@@ -72,6 +72,11 @@ def _number(
     return ok, f"{kind} {' and '.join(filter(None, [lo, hi]))}".strip()
 
 
+def _or_null(check: tuple[Callable[[Any], bool], str]) -> tuple[Callable[[Any], bool], str]:
+    ok, valid = check
+    return (lambda v: v is None or ok(v)), f"{valid}, or null"
+
+
 def _inf_allowed(key: str, value: float) -> bool:
     """Frame thresholds (task.*_frames: hold_frames, end_frames, ...) may be +inf: never."""
     return value == math.inf and key.rsplit(".", 1)[-1].endswith("_frames") and key.startswith("task.")
@@ -137,6 +142,8 @@ _PPO_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "algo.entropy_coef": _NON_NEGATIVE,
     "algo.critic_coef": _NON_NEGATIVE,
     "algo.desired_kl": _POSITIVE,
+    "algo.value_warmup_frames": _NON_NEGATIVE_INT,
+    "algo.obs_norm_frames": _or_null(_NON_NEGATIVE_INT),
 }
 
 _SAC_RANGES: dict[str, tuple[Callable[[Any], bool], str]] = {

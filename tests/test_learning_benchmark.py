@@ -70,6 +70,8 @@ def test_learning_benchmark_writes_records_config_and_plot(tmp_path, capsys):
                 assert math.isclose(r["fall_rate"] + r["truncation_rate"], 1.0)
             assert r["footsteps_reached"] is not None and r["reward"] is not None
             assert r["balance_assist"] == 0.0  # off by default
+            assert -1 <= r["term_grf"] <= 1 and 0 < r["term_torque"] <= 1  # each term's mean per step
+            assert r["kl_obs_norm"] >= 0  # PPO: the statistics' update moves the policy too
         assert set(run["thresholds"]) == {
             "episode_length>=100",
             "episode_length>=200",
@@ -257,3 +259,15 @@ def test_evaluations_are_tabled_and_plotted_per_mode(tmp_path):
     run["records"][0]["stride_scale"] = 0.5  # a stride curriculum's shorter plans: drawn dotted
     bench.plot(result, tmp_path / "modes.png")
     assert (tmp_path / "modes.png").stat().st_size > 0
+
+
+def test_an_init_from_run_is_plotted_from_where_its_start_ended(tmp_path):
+    """A fine-tuned run's evaluations sit at the frames since scratch; its table says so."""
+    bench = load_benchmark()
+    forward = {"episode_length": 150.0, "fall_rate": 1.0, "footsteps_reached": 3.0}
+    rec = {"frames": 1000, "wall_s": 10.0, "episode_length": 200.0, "eval": {"forward": forward}}
+    assert bench._eval_points([rec], "forward", "footsteps_reached", "frames", 1e3, 5000) == ([6.0], [3.0])
+    run = {"recipe": "fast_sac", "seed": 0, "complete": False, "frames_before": 5000, "records": [rec]}
+    path = tmp_path / "learning.json"
+    path.write_text(json.dumps({"runs": [run], "arch": "simple", "modes": "forward", "extra_overrides": []}))
+    assert "| 1,000 (stopped) after init_from's 5,000 |" in bench.markdown_table([path])

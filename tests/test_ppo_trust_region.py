@@ -215,6 +215,33 @@ def test_with_kl_stop_scope_policy_the_value_function_trains_on_after_the_stop(e
     assert changed  # and the value function went further than the stopped one
 
 
+def test_the_value_warmup_trains_the_critic_alone_for_its_frames(env):
+    """algo.value_warmup_frames: the first batches step the value function on every minibatch
+    and leave the policy (and its Adam moments) alone; then PPO's updates begin. The count is
+    in the learner's state (a resume goes on with it); init_from starts it again."""
+    args = ("algo.epochs=2", "algo.lr=1e-3", "algo.frames_per_batch=64", "algo.minibatch_size=16")
+    learner = make_learner(env, "algo.value_warmup_frames=64", "algo.target_kl=1e6", *args)
+    data = fixed_batch(learner, env, steps=32)
+    actor = {k: v.clone() for k, v in learner.models.actor.state_dict().items()}
+    critic = {k: v.clone() for k, v in learner.models.critic.state_dict().items()}
+    metrics = learner.update(data.clone(), stop=False)
+    assert metrics["train/value_warmup"] == 1.0 and metrics["train/kl"] == 0.0
+    assert metrics["loss/minibatch_steps"] == 0 and metrics["loss/value_only_steps"] == 2 * 64 // 16
+    for k, v in learner.models.actor.state_dict().items():
+        if ".stats." not in k:  # the observation statistics move after every update, as always
+            torch.testing.assert_close(v, actor[k], rtol=0, atol=0)
+    assert any(not torch.equal(v, critic[k]) for k, v in learner.models.critic.state_dict().items())
+    assert learner.state_dict()["frames_seen"] == 64
+    metrics = learner.update(fixed_batch(learner, env, steps=32, seed=2), stop=False)
+    assert metrics["train/value_warmup"] == 0.0 and metrics["loss/minibatch_steps"] == 8
+    assert metrics["train/kl"] > 0.0
+    again = make_learner(env, "algo.value_warmup_frames=64", "algo.target_kl=1e6", *args)
+    again.load_state_dict(learner.state_dict())
+    assert again.frames_seen == 128
+    again.load_weights(learner.state_dict())  # init_from: this run's own warm-up
+    assert again.frames_seen == 0
+
+
 def test_the_early_stop_threshold_sits_between_two_tested_kls(env):
     """With the threshold between the KLs tested before steps k - 1 and k, exactly k steps are
     taken: the stop reads the exact KL of the minibatch about to be stepped."""
@@ -274,3 +301,73 @@ def test_observation_statistics_exist_before_the_first_update(tmp_path):
     state = torch.load(tmp_path / "run" / "checkpoints" / "checkpoint.pt", weights_only=True)
     counts = [float(v) for k, v in state["policy"].items() if k.endswith("stats.count")]
     assert counts and counts[0] >= 64 + 512
+
+
+def test_the_observation_statistics_hold_after_obs_norm_frames(env):
+    """algo.obs_norm_frames: the statistics update after the updates of a run's first frames
+    only (rsl_rl's `until`), then hold; 0 keeps the warm start's; null (SB3's) never holds."""
+    args = ("algo.epochs=1", "algo.frames_per_batch=64", "algo.minibatch_size=64")
+
+    def counts(*extra):
+        learner = make_learner(env, *args, *extra)
+        seen, moved = [], []
+        for seed in (1, 2, 3):
+            metrics = learner.update(fixed_batch(learner, env, steps=32, seed=seed), stop=False)
+            seen.append(round(float(learner.obs_norm.stats.count)))
+            moved.append(metrics.get("train/kl_obs_norm"))
+        return seen, moved
+
+    seen, moved = counts()
+    assert seen == [64, 128, 192] and all(kl > 0 for kl in moved)  # the statistics moved the policy
+    seen, moved = counts("algo.obs_norm_frames=64")
+    assert seen == [64, 64, 64] and moved[0] > 0 and moved[1:] == [None, None]
+    assert counts("algo.obs_norm_frames=0") == ([0, 0, 0], [None, None, None])
+
+
+def test_kl_obs_norm_is_the_exact_kl_of_the_statistics_update(env):
+    learner = make_learner(env, "algo.epochs=1", "algo.frames_per_batch=64", "algo.minibatch_size=64", "algo.lr=1e-9")
+    data = fixed_batch(learner, env, steps=32)
+    flat = data.reshape(-1)
+    with torch.no_grad():
+        before = learner.models.head(flat.get("observation"))
+    metrics = learner.update(data, stop=False)
+    with torch.no_grad():
+        after = learner.models.head(flat.get("observation"))  # lr 1e-9: the statistics moved it, not Adam
+    assert metrics["train/kl_obs_norm"] == pytest.approx(float(gaussian_kl(*before, *after).mean()), rel=1e-3)
+
+
+def test_obs_norm_frames_below_zero_is_refused():
+    from footsteps.config_checks import ConfigError, check_config
+
+    said = r"algo.obs_norm_frames=-1 is out of range: it must be an integer >= 0, or null"
+    with pytest.raises(ConfigError, match=said):
+        check_config(make_config("algo.obs_norm_frames=-1"))
+
+
+def test_a_preserving_statistics_update_leaves_the_networks_functions_unchanged():
+    """update_preserving: new statistics, the same outputs for the same raw observations."""
+    from torch import nn
+
+    from footsteps.learners.normalization import ObservationNorm, update_preserving
+
+    torch.manual_seed(0)
+    norm = ObservationNorm(5)
+    norm.update(torch.randn(100, 5) * 2 + 1)
+    nets = [nn.Sequential(norm, nn.Linear(5, 7), nn.Tanh(), nn.Linear(7, 3)) for _ in range(2)]
+    x = torch.randn(50, 5) * 2 + 1
+    with torch.no_grad():
+        before = [net(x) for net in nets]
+        mean, var = norm.stats.mean.clone(), norm.stats.var.clone()
+        update_preserving(norm, torch.randn(400, 5) * 3 - 2, [net[1] for net in nets])
+        assert not torch.allclose(norm.stats.mean, mean) and not torch.allclose(norm.stats.var, var)
+        for net, out in zip(nets, before):
+            torch.testing.assert_close(net(x), out, rtol=1e-5, atol=1e-5)
+
+
+def test_with_obs_norm_preserve_the_statistics_update_does_not_move_the_policy(env):
+    args = ("algo.epochs=1", "algo.frames_per_batch=64", "algo.minibatch_size=64")
+    moving = make_learner(env, *args).update(fixed_batch(make_learner(env, *args), env, steps=32), stop=False)
+    learner = make_learner(env, *args, "algo.obs_norm_preserve=true")
+    metrics = learner.update(fixed_batch(learner, env, steps=32), stop=False)
+    assert float(learner.obs_norm.stats.count) == pytest.approx(64)  # they did update
+    assert moving["train/kl_obs_norm"] > 1e-4 and metrics["train/kl_obs_norm"] < 1e-6

@@ -493,6 +493,7 @@ def test_summary_check_on_a_folder_without_jobs_fails(tmp_path, capsys):
     [
         ({"frames": "abc"}, r"'frames' entry is 'abc', but must be an integer >= 0"),
         ({"updates": -1}, r"'updates' entry is -1"),
+        ({"frames_before": 1.5}, r"'frames_before' entry is 1.5, but must be an integer >= 0"),
         ({"policy": [1, 2]}, r"'policy' entry is \[1, 2\], but must be a dict of tensors"),
         ({"config": "x"}, r"'config' entry"),
         ({"learner": 3}, r"'learner' entry is 3, but must be a dict"),

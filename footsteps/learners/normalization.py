@@ -74,6 +74,23 @@ class ObservationNorm(nn.Module):
             self.stats.update(x)
 
 
+@torch.no_grad()
+def update_preserving(norm: ObservationNorm, x: torch.Tensor, layers: list[nn.Linear]) -> None:
+    """Update `norm`'s statistics from x, and re-express the Linear `layers` that read its output
+    in the new statistics, so that each computes the same function of the raw observation as
+    before (exactly, wherever no input is clipped): W' = W diag(s'/s), b' = b + W (m' - m) / s.
+    The normalization follows the data without moving the policy (PopArt's idea, at the input)."""
+    if not norm.enabled:
+        return
+    old_mean, old_std = norm.stats.mean.clone(), torch.sqrt(norm.stats.var + norm.eps)
+    norm.update(x)
+    new_mean, new_std = norm.stats.mean, torch.sqrt(norm.stats.var + norm.eps)
+    for layer in layers:
+        weight = layer.weight
+        layer.bias += weight @ ((new_mean - old_mean) / old_std).to(weight.dtype)  # with the old W
+        weight *= (new_std / old_std).to(weight.dtype)
+
+
 class ReturnNormalizer(nn.Module):
     """Scales rewards by the running std of the discounted return, as SB3's VecNormalize does."""
 

@@ -89,11 +89,12 @@ def read_init_state(path: str | Path, config_dict: dict) -> dict:
 
 def apply_init_state(policy, learner, state: dict, path: str | Path) -> int:
     """Load the checkpoint's policy and learner state (not its replay files) into this run's;
-    returns the frames the checkpoint's run had trained on. A missing entry or a tensor of
-    another shape is one CheckpointError naming the file."""
+    returns the frames the checkpoint's policy has been trained on since scratch: its run's own
+    and, where that run began from init_from too, the ones before it. A missing entry or a
+    tensor of another shape is one CheckpointError naming the file."""
     path = Path(path).expanduser()
     load_state_checked(policy, state["policy"], "the policy", path)
     learner_state = checkpoint_entry(state, path, "learner", kind=dict)
     with checked_load(f"the {state.get('algo', 'ppo')} learner's state", path):
         learner.load_weights(learner_state)  # this run's own lr, gamma, ... stay
-    return int(state["frames"])
+    return int(state["frames"]) + int(state.get("frames_before", 0))

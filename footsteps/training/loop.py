@@ -77,12 +77,13 @@ class Trainer:
             self.learner = make_learner(cfg, self.env)
             self.frames = 0
             self.updates = 0
+            self.frames_before = 0  # init_from's: the policy's training before this run's frames
             self.assist_level = AssistLevel(cfg.task.balance_assist)
             if resume_state is not None:
                 self._resume(resume_state)
             elif init_state is not None:
-                frames_before = apply_init_state(self.policy, self.learner, init_state, cfg.init_from)
-                log.info("initialized from %s (trained on %d frames)", cfg.init_from, frames_before)
+                self.frames_before = apply_init_state(self.policy, self.learner, init_state, cfg.init_from)
+                log.info("initialized from %s (trained on %d frames)", cfg.init_from, self.frames_before)
         except BaseException:
             self.env.close()
             raise
@@ -125,6 +126,7 @@ class Trainer:
             self.learner.load_state_dict(learner_state)
         self.learner.load_files(path.parent, learner_state)
         self.frames, self.updates = int(state["frames"]), int(state["updates"])
+        self.frames_before = int(state.get("frames_before", 0))
         self.assist_level.value = float(state.get("balance_assist_level", 1.0))
         set_rng_state(state["rng"])
         self.base_env.load_rng_state(state["env_rng"])
@@ -140,6 +142,7 @@ class Trainer:
             "policy": self.policy.state_dict(),
             "learner": learner_state,
             "frames": self.frames,
+            "frames_before": self.frames_before,
             "updates": self.updates,
             "balance_assist_level": self.assist_level.value,
             "rng": rng_state(),
@@ -228,6 +231,8 @@ class Trainer:
             "time/collect_fps": data.numel() / collect_time,
             "time/collect_s": collect_time,
             "time/update_s": update_time,
+            # with init_from, the policy's frames since scratch (a W&B x axis for fine-tuned runs)
+            "time/frames_since_scratch": self.frames_before + self.frames,
             "train/stair_height": cfg.task.stairs_curriculum.height(self.frames),
             "train/stride_scale": cfg.task.stride_curriculum.scale(self.frames),
             "train/balance_assist": assist,

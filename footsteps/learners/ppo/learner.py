@@ -9,6 +9,7 @@ from tensordict import TensorDictBase
 
 from footsteps.learners.base import Learner
 from footsteps.learners.mirror import make_mirror_loss
+from footsteps.learners.normalization import update_preserving
 from footsteps.learners.ppo.builders import make_loss, make_models
 from footsteps.learners.ppo.kl import gaussian_kl
 from footsteps.learners.ppo.update_stats import gaussian_entropy, value_stats
@@ -37,6 +38,7 @@ class PPOLearner(Learner):
         self.mirror_loss = make_mirror_loss(cfg, env, self.models.head.net)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.algo.lr)
         self.tested_kls: list[float] = []  # the last update's KL tests, in order (diagnostics)
+        self.frames_seen = 0  # this run's frames trained on (algo.value_warmup_frames, obs_norm_frames)
 
     # -- the update -----------------------------------------------------------------------
 
@@ -47,15 +49,33 @@ class PPOLearner(Learner):
         self._advantages(batch)
         critic_fit = value_stats(batch)  # the rollout's values, before this update changes the critic
         flat = batch.reshape(-1)
-        result = self._epochs(flat, stop)
+        seen, algo = self.frames_seen, self.cfg.algo
+        warming = seen < algo.value_warmup_frames
+        result = self._epochs(flat, stop, value_only=warming)
         if result is None:
             self._restore_training_state(before)
             return None
+        self.frames_seen += flat.numel()
+        result["train/value_warmup"] = float(warming)
         result.update(self.trust_region_stats(flat))  # before the statistics below move
-        self.obs_norm.update(flat.get("observation"))
+        if algo.obs_norm_frames is None or seen < algo.obs_norm_frames:
+            result["train/kl_obs_norm"] = self._update_obs_norm(flat.get("observation"))
         log_std = self._log_std(flat)
         result["loss/action_std"] = float(log_std.exp().mean())
         return {**result, **critic_fit, "train/policy_entropy": gaussian_entropy(log_std)}
+
+    @torch.no_grad()
+    def _update_obs_norm(self, observation: torch.Tensor) -> float:
+        """Update the observation statistics from the batch (with algo.obs_norm_preserve, the
+        networks' input layers re-expressed in them); returns how far that alone moved the
+        policy on it (the exact KL, nats): a change outside the trust region that train/kl
+        does not see."""
+        loc, scale = self.models.head(observation)
+        if self.cfg.algo.obs_norm_preserve:
+            update_preserving(self.obs_norm, observation, list(self.models.input_layers))
+        else:
+            self.obs_norm.update(observation)
+        return float(gaussian_kl(loc, scale, *self.models.head(observation)).mean())
 
     @torch.no_grad()
     def _log_std(self, flat: TensorDictBase) -> torch.Tensor:
@@ -90,12 +110,15 @@ class PPOLearner(Learner):
         )
         self.advantage(batch)
 
-    def _epochs(self, flat: TensorDictBase, stop) -> dict | None:
+    def _epochs(self, flat: TensorDictBase, stop, value_only: bool = False) -> dict | None:
+        """The epochs over shuffled minibatches; value_only (algo.value_warmup_frames): every
+        step the value function's alone, as after kl_stop_scope=policy's stop, the policy and
+        its Adam moments left as they are."""
         algo = self.cfg.algo
-        stats, kl_stopped, steps, value_steps = {}, False, 0, 0
+        stats, kl_stopped, steps, value_steps = {}, value_only, 0, 0
         kl_sum, kl_tests = 0.0, 0
         self.tested_kls = []
-        value_only_after_stop = algo.kl_stop_scope == "policy"
+        value_only_after_stop = value_only or algo.kl_stop_scope == "policy"
         for _ in range(algo.epochs):
             for idx in torch.randperm(flat.numel()).split(algo.minibatch_size):
                 if stop:
@@ -110,7 +133,7 @@ class PPOLearner(Learner):
                 if kl_stopped:
                     if not value_only_after_stop:
                         break
-                    self._value_step(minibatch, stats)  # kl_stop_scope=policy: the value function alone
+                    self._value_step(minibatch, stats)  # the value function alone
                     value_steps += 1
                     continue
                 self._step(minibatch, stats)
@@ -126,7 +149,7 @@ class PPOLearner(Learner):
             result["loss/value_only_steps"] = value_steps
             if value_steps:
                 result["loss/loss_critic_value_only"] = stats["value_only"] / value_steps
-        result["loss/kl_early_stop"] = float(kl_stopped)
+        result["loss/kl_early_stop"] = float(kl_stopped and not value_only)
         result["loss/lr"] = self.optimizer.param_groups[0]["lr"]
         return result
 
@@ -227,9 +250,15 @@ class PPOLearner(Learner):
             "critic": self.critic.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "return_norm": self.return_norm.state_dict(),
+            "frames_seen": self.frames_seen,
         }
 
     def load_state_dict(self, state: dict) -> None:
         self.critic.load_state_dict(state["critic"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.return_norm.load_state_dict(state["return_norm"])
+        self.frames_seen = int(state.get("frames_seen", 0))  # runs saved before it: 0
+
+    def load_weights(self, state: dict) -> None:
+        super().load_weights(state)
+        self.frames_seen = 0  # init_from: this run's value warm-up and statistics' frames are its own

@@ -179,6 +179,7 @@ class PPOModels:
     critic: ValueOperator  # observation -> state_value
     obs_norm: ObservationNorm  # shared by both (inside their networks)
     head: GaussianHead | StateDependentHead  # head.net: observation -> mean action; head.log_std
+    input_layers: tuple[nn.Linear, ...]  # the first layer of each MLP: what reads obs_norm
 
     def __iter__(self):  # actor, critic, obs_norm = make_models(...)
         return iter((self.actor, self.critic, self.obs_norm))
@@ -255,4 +256,5 @@ def make_models(
         nn.Sequential(obs_norm, critic_mlp),
         in_keys=["observation"],
     )
-    return PPOModels(actor, critic, obs_norm, head)
+    inputs = tuple(next(m for m in mlp.modules() if isinstance(m, nn.Linear)) for mlp in (actor_mlp, critic_mlp))
+    return PPOModels(actor, critic, obs_norm, head, inputs)
