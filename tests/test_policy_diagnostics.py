@@ -46,3 +46,73 @@ def test_a_ppo_student_of_a_sac_policy_is_a_fresh_run_to_start_from(tmp_path):
     assert state["algo"] == "ppo" and state["frames"] == 0
     mean = state["policy"]["module.0.module.net.0.stats.count"]
     assert float(mean) == pytest.approx(2 * 32 * 4, abs=1)  # the states of both rounds
+
+
+def _load_benchmark(name: str):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    return bench
+
+
+def test_the_noise_scale_estimator_recovers_a_known_signal_and_noise():
+    """Per-env gradients G + noise of per-frame covariance sigma^2 I over b frames each: the
+    estimator's |G|^2, tr(Sigma) and their ratio are the ones put in."""
+    bench = _load_benchmark("gradient_noise")
+    gen = torch.Generator().manual_seed(0)
+    dim, envs, frames, sigma = 200, 4000, 64, 0.5
+    signal = torch.randn(dim, generator=gen, dtype=torch.float64) * 0.02
+    grads = signal + torch.randn(envs, dim, generator=gen, dtype=torch.float64) * sigma / frames**0.5
+    est = bench.noise_scale(grads, frames)
+    truth = dim * sigma**2 / float(signal.square().sum())
+    assert est["trace"] == pytest.approx(dim * sigma**2, rel=0.05)
+    assert est["signal"] == pytest.approx(float(signal.square().sum()), rel=0.1)
+    assert est["noise_scale"] == pytest.approx(truth, rel=0.1)
+
+
+def test_gradient_noise_of_a_ppo_checkpoint(tmp_path):
+    """The per-env gradients average to the whole batch's policy gradient, and the benchmark
+    reports a noise scale and consecutive batches' cosine for a real PPO run's checkpoint."""
+    from test_ppo_trust_region import make_config
+
+    from footsteps.checkpoint import checkpoint_path
+    from footsteps.train import run_training
+
+    run_training(make_config("algo.total_frames=1024", "env.termination.max_steps=40"), tmp_path / "run")
+    bench = _load_benchmark("gradient_noise")
+    ckpt = str(checkpoint_path(tmp_path / "run"))
+    out = tmp_path / "noise.json"
+    (summary,) = bench.main([ckpt, "--batches", "3", "--out", str(out)])
+    assert summary["frames"] == 1024 and summary["frames_per_batch"] == 512 and out.exists()
+    assert len(summary["batches"]) == 3 and -1.0 <= summary["cos_mean"] <= 1.0
+    assert all(r["trace"] > 0 for r in summary["batches"])
+
+    # the per-env shares average to the gradient of the whole batch's objective
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from footsteps.checkpoint import load_checkpoint
+    from footsteps.evaluation.runs import config_from_dict
+    from footsteps.learners import make_learner
+    from footsteps.rollouts.env import make_env
+    from footsteps.training.init_from import apply_init_state
+
+    state = load_checkpoint(ckpt)
+    cfg = config_from_dict(state["config"], ckpt)
+    env = make_env(cfg, seed=1)
+    learner = make_learner(cfg, env)
+    apply_init_state(learner.policy, learner, state, ckpt)
+    with set_exploration_type(ExplorationType.RANDOM), torch.no_grad():
+        batch = env.rollout(16, learner.policy, break_when_any_done=False)
+    env.close()
+    shares = bench.per_env_gradients(learner, batch.clone())
+    learner._advantages(batch)
+    adv = batch.get("advantage").squeeze(-1)
+    adv = (adv - adv.mean()) / adv.std()
+    params = [p for p in learner.policy.parameters() if p.requires_grad]
+    log_prob = learner.policy.get_dist(batch.select("observation")).log_prob(batch.get("action"))
+    whole = torch.autograd.grad(-(adv * log_prob).mean(), params)
+    torch.testing.assert_close(shares.mean(0), torch.cat([g.reshape(-1) for g in whole]), rtol=1e-4, atol=1e-6)
