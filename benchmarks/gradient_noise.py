@@ -20,6 +20,7 @@ objective at ratio 1, -mean(A log pi(a|s)) over the policy's parameters (mean ne
 log-std), with the run's GAE and its return scaling, advantages normalized over the batch.
 
     python benchmarks/gradient_noise.py runs/learning/<time>/fast-s0/checkpoints/checkpoint.pt --batches 4
+    python benchmarks/gradient_noise.py <the same> --envs 1024   # batches of 1,024 envs' 64 steps
 """
 
 from __future__ import annotations
@@ -52,6 +53,19 @@ def per_env_gradients(learner, batch) -> torch.Tensor:
     return torch.stack(grads)
 
 
+def cosines_by_param(policy, grad: torch.Tensor, other: torch.Tensor) -> dict[str, float]:
+    """The cosine of two flat policy gradients per parameter tensor (its name: value), so that a
+    consistent part (the log-std, the output layer) shows beside a noisy one."""
+    out, start = {}, 0
+    for name, p in policy.named_parameters():
+        if not p.requires_grad:
+            continue
+        a, b = grad[start : start + p.numel()], other[start : start + p.numel()]
+        out[name] = float(torch.nn.functional.cosine_similarity(a, b, dim=0))
+        start += p.numel()
+    return out
+
+
 def noise_scale(env_grads: torch.Tensor, frames_per_env: int) -> dict[str, float]:
     """McCandlish et al.'s unbiased |G|^2 and tr(Sigma) from gradients at two batch sizes: the
     per-env ones (b frames each) and their mean (B = num_envs * b frames)."""
@@ -64,7 +78,7 @@ def noise_scale(env_grads: torch.Tensor, frames_per_env: int) -> dict[str, float
     return {"signal": signal, "trace": trace, "noise_scale": trace / signal if signal > 0 else float("inf")}
 
 
-def measure(checkpoint: str, batches: int, seed: int) -> dict:
+def measure(checkpoint: str, batches: int, seed: int, envs: int | None = None) -> dict:
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from footsteps.checkpoint import load_checkpoint
@@ -77,13 +91,15 @@ def measure(checkpoint: str, batches: int, seed: int) -> dict:
     cfg = config_from_dict(state["config"], checkpoint)
     if cfg.algo.name != "ppo":
         raise SystemExit(f"{checkpoint}: a {cfg.algo.name} run; the gradient noise scale here is PPO's")
+    steps = cfg.algo.frames_per_batch // cfg.env.num_envs  # each env's steps per batch, as the run's
+    if envs is not None:  # a larger (or smaller) batch of the same rollout length
+        cfg.env.num_envs = envs
     torch.manual_seed(seed)
     env = make_env(cfg, seed=seed)
     try:
         env.base_env.set_progress(frames=int(state["frames"]))
         learner = make_learner(cfg, env)
         apply_init_state(learner.policy, learner, state, checkpoint)
-        steps = cfg.algo.frames_per_batch // env.batch_size.numel()
         with set_exploration_type(ExplorationType.RANDOM), torch.no_grad():
             rollout = env.rollout(steps * (batches + 1), learner.policy, break_when_any_done=False)
     finally:
@@ -97,6 +113,7 @@ def measure(checkpoint: str, batches: int, seed: int) -> dict:
         row = {"batch": i, **noise_scale(grads, steps)}
         if previous is not None:
             row["cos"] = float(torch.nn.functional.cosine_similarity(batch_grad, previous, dim=0))
+            row["cos_by_param"] = cosines_by_param(learner.policy, batch_grad, previous)
         previous = batch_grad
         rows.append(row)
         cos = f"  cos to the batch before {row['cos']:+.3f}" if "cos" in row else ""
@@ -106,17 +123,22 @@ def measure(checkpoint: str, batches: int, seed: int) -> dict:
     summary = {
         "checkpoint": str(checkpoint),
         "frames": int(state["frames"]) + int(state.get("frames_before", 0)),
-        "frames_per_batch": cfg.algo.frames_per_batch,
+        "frames_per_batch": steps * cfg.env.num_envs,
         "noise_scale_median": scales[len(scales) // 2],
         "cos_mean": sum(coses) / len(coses) if coses else None,
+        "cos_by_param_mean": {
+            name: sum(r["cos_by_param"][name] for r in rows[1:]) / (len(rows) - 1) for name in rows[1]["cos_by_param"]
+        },
         "batches": rows,
     }
     print(
         f"{checkpoint} ({summary['frames']:,} frames): noise scale median {summary['noise_scale_median']:,.0f} "
-        f"frames against batches of {cfg.algo.frames_per_batch:,}; consecutive batches' cos "
+        f"frames against batches of {summary['frames_per_batch']:,}; consecutive batches' cos "
         f"{summary['cos_mean'] if coses else float('nan'):+.3f}",
         flush=True,
     )
+    for name, cos in summary["cos_by_param_mean"].items():
+        print(f"  {name:60s} cos {cos:+.3f}", flush=True)
     return summary
 
 
@@ -125,11 +147,16 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("checkpoints", nargs="+")
     parser.add_argument("--batches", type=int, default=4, help="batches of the run's size to measure on")
     parser.add_argument("--seed", type=int, default=10_000)
+    parser.add_argument(
+        "--envs", type=int, help="measure on batches of this many envs (the run's steps each) instead of the run's"
+    )
     parser.add_argument("--out", type=Path, help="write the measurements here as JSON")
     args = parser.parse_args(argv)
     if args.batches < 2:
         parser.error("--batches takes 2 or more (the cosine needs a pair)")
-    results = [measure(path, args.batches, args.seed) for path in args.checkpoints]
+    if args.envs is not None and args.envs < 2:
+        parser.error("--envs takes 2 or more (the noise scale needs per-env gradients)")
+    results = [measure(path, args.batches, args.seed, args.envs) for path in args.checkpoints]
     if args.out:
         args.out.write_text(json.dumps(results, indent=1))
     return results

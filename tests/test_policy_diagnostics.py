@@ -88,6 +88,9 @@ def test_gradient_noise_of_a_ppo_checkpoint(tmp_path):
     out = tmp_path / "noise.json"
     (summary,) = bench.main([ckpt, "--batches", "3", "--out", str(out)])
     assert summary["frames"] == 1024 and summary["frames_per_batch"] == 512 and out.exists()
+    assert set(summary["cos_by_param_mean"]) >= {"module.0.module.log_std"}
+    (wider,) = bench.main([ckpt, "--batches", "2", "--envs", "3"])  # 3 envs of the run's 256 steps
+    assert wider["frames_per_batch"] == 768
     assert len(summary["batches"]) == 3 and -1.0 <= summary["cos_mean"] <= 1.0
     assert all(r["trace"] > 0 for r in summary["batches"])
 
