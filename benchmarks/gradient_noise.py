@@ -78,7 +78,7 @@ def noise_scale(env_grads: torch.Tensor, frames_per_env: int) -> dict[str, float
     return {"signal": signal, "trace": trace, "noise_scale": trace / signal if signal > 0 else float("inf")}
 
 
-def measure(checkpoint: str, batches: int, seed: int, envs: int | None = None) -> dict:
+def measure(checkpoint: str, batches: int, seed: int, envs: int | None = None, gae_lambda: float | None = None) -> dict:
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from footsteps.checkpoint import load_checkpoint
@@ -94,6 +94,8 @@ def measure(checkpoint: str, batches: int, seed: int, envs: int | None = None) -
     steps = cfg.algo.frames_per_batch // cfg.env.num_envs  # each env's steps per batch, as the run's
     if envs is not None:  # a larger (or smaller) batch of the same rollout length
         cfg.env.num_envs = envs
+    if gae_lambda is not None:  # GAE's bias-variance trade, on the same policy and critic
+        cfg.algo.gae_lambda = gae_lambda
     torch.manual_seed(seed)
     env = make_env(cfg, seed=seed)
     try:
@@ -124,6 +126,7 @@ def measure(checkpoint: str, batches: int, seed: int, envs: int | None = None) -
         "checkpoint": str(checkpoint),
         "frames": int(state["frames"]) + int(state.get("frames_before", 0)),
         "frames_per_batch": steps * cfg.env.num_envs,
+        "gae_lambda": cfg.algo.gae_lambda,
         "noise_scale_median": scales[len(scales) // 2],
         "cos_mean": sum(coses) / len(coses) if coses else None,
         "cos_by_param_mean": {
@@ -132,9 +135,9 @@ def measure(checkpoint: str, batches: int, seed: int, envs: int | None = None) -
         "batches": rows,
     }
     print(
-        f"{checkpoint} ({summary['frames']:,} frames): noise scale median {summary['noise_scale_median']:,.0f} "
-        f"frames against batches of {summary['frames_per_batch']:,}; consecutive batches' cos "
-        f"{summary['cos_mean'] if coses else float('nan'):+.3f}",
+        f"{checkpoint} ({summary['frames']:,} frames, lambda {cfg.algo.gae_lambda}): noise scale median "
+        f"{summary['noise_scale_median']:,.0f} frames against batches of {summary['frames_per_batch']:,}; "
+        f"consecutive batches' cos {summary['cos_mean'] if coses else float('nan'):+.3f}",
         flush=True,
     )
     for name, cos in summary["cos_by_param_mean"].items():
@@ -147,6 +150,7 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("checkpoints", nargs="+")
     parser.add_argument("--batches", type=int, default=4, help="batches of the run's size to measure on")
     parser.add_argument("--seed", type=int, default=10_000)
+    parser.add_argument("--gae-lambda", type=float, help="GAE's lambda instead of the run's")
     parser.add_argument(
         "--envs", type=int, help="measure on batches of this many envs (the run's steps each) instead of the run's"
     )
@@ -156,7 +160,9 @@ def main(argv=None) -> list[dict]:
         parser.error("--batches takes 2 or more (the cosine needs a pair)")
     if args.envs is not None and args.envs < 2:
         parser.error("--envs takes 2 or more (the noise scale needs per-env gradients)")
-    results = [measure(path, args.batches, args.seed, args.envs) for path in args.checkpoints]
+    if args.gae_lambda is not None and not 0.0 <= args.gae_lambda <= 1.0:
+        parser.error("--gae-lambda takes a value in [0, 1]")
+    results = [measure(path, args.batches, args.seed, args.envs, args.gae_lambda) for path in args.checkpoints]
     if args.out:
         args.out.write_text(json.dumps(results, indent=1))
     return results
