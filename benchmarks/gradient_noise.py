@@ -8,12 +8,16 @@ checkpoint's own policy and critic, with the run's settings:
 
 - `cos`: the cosine between the policy gradients of two consecutive, independent batches of
   `frames_per_batch` frames (1: the same direction every batch; ~0: noise).
-- `noise_scale`: McCandlish et al.'s simple noise scale B = tr(Sigma) / |G|^2 (2018, "An
+- `noise_scale`: McCandlish et al.'s simple noise scale B_noise = tr(Sigma) / |G|^2 (2018, "An
   Empirical Model of Large-Batch Training"), in frames: the batch size at which the gradient's
-  noise equals its signal, and beyond which a larger batch stops paying. Estimated from the
-  per-env gradients (one env's `frames_per_batch / num_envs` consecutive frames each, episodes
-  of different envs being independent) against the whole batch's, with the unbiased pair of
-  McCandlish et al.'s Appendix A.
+  noise equals its signal, and beyond which a larger batch stops paying. Two estimates:
+  - from the cosine (the steadier one): a batch's gradient is G plus noise of covariance
+    Sigma / B, so two independent batches' cosine is about |G|^2 / (|G|^2 + tr(Sigma) / B), and
+    B_noise = B (1 / cos - 1) (infinite where the mean cosine is not positive);
+  - per batch, from the per-env gradients (one env's `frames_per_batch / num_envs` consecutive
+    frames each, episodes of different envs being independent) against the whole batch's, with
+    the unbiased pair of McCandlish et al.'s Appendix A; it scatters by up to 10x between
+    batches, and is infinite where a batch's signal estimate is not positive.
 
 The gradient is the one PPO's first minibatch step follows over the whole batch: the clipped
 objective at ratio 1, -mean(A log pi(a|s)) over the policy's parameters (mean network and
@@ -64,6 +68,12 @@ def cosines_by_param(policy, grad: torch.Tensor, other: torch.Tensor) -> dict[st
         out[name] = float(torch.nn.functional.cosine_similarity(a, b, dim=0))
         start += p.numel()
     return out
+
+
+def noise_scale_from_cosine(cos: float, batch: int) -> float:
+    """B (1/cos - 1): the noise scale at which two independent batches of `batch` frames would
+    have this expected cosine (infinite for a cosine <= 0: no signal measurable)."""
+    return batch * (1.0 / cos - 1.0) if cos > 0 else float("inf")
 
 
 def noise_scale(env_grads: torch.Tensor, frames_per_env: int) -> dict[str, float]:
@@ -122,22 +132,25 @@ def measure(checkpoint: str, batches: int, seed: int, envs: int | None = None, g
         print(f"batch {i}: noise scale {row['noise_scale']:10.0f} frames{cos}", flush=True)
     scales = sorted(r["noise_scale"] for r in rows)
     coses = [r["cos"] for r in rows if "cos" in r]
+    cos_mean = sum(coses) / len(coses)
     summary = {
         "checkpoint": str(checkpoint),
         "frames": int(state["frames"]) + int(state.get("frames_before", 0)),
         "frames_per_batch": steps * cfg.env.num_envs,
         "gae_lambda": cfg.algo.gae_lambda,
+        "noise_scale_from_cos": noise_scale_from_cosine(cos_mean, steps * cfg.env.num_envs),
         "noise_scale_median": scales[len(scales) // 2],
-        "cos_mean": sum(coses) / len(coses) if coses else None,
+        "cos_mean": cos_mean,
         "cos_by_param_mean": {
             name: sum(r["cos_by_param"][name] for r in rows[1:]) / (len(rows) - 1) for name in rows[1]["cos_by_param"]
         },
         "batches": rows,
     }
     print(
-        f"{checkpoint} ({summary['frames']:,} frames, lambda {cfg.algo.gae_lambda}): noise scale median "
-        f"{summary['noise_scale_median']:,.0f} frames against batches of {summary['frames_per_batch']:,}; "
-        f"consecutive batches' cos {summary['cos_mean'] if coses else float('nan'):+.3f}",
+        f"{checkpoint} ({summary['frames']:,} frames, lambda {cfg.algo.gae_lambda}), batches of "
+        f"{summary['frames_per_batch']:,} frames: consecutive batches' cos {cos_mean:+.3f}, noise scale "
+        f"{summary['noise_scale_from_cos']:,.0f} frames from it (per-env estimates' median "
+        f"{summary['noise_scale_median']:,.0f})",
         flush=True,
     )
     for name, cos in summary["cos_by_param_mean"].items():

@@ -72,6 +72,12 @@ def test_the_noise_scale_estimator_recovers_a_known_signal_and_noise():
     assert est["trace"] == pytest.approx(dim * sigma**2, rel=0.05)
     assert est["signal"] == pytest.approx(float(signal.square().sum()), rel=0.1)
     assert est["noise_scale"] == pytest.approx(truth, rel=0.1)
+    # two independent batches of B frames: their cosine gives the same noise scale back
+    batch = 4 * round(truth)
+    a, b = (signal + torch.randn(dim, generator=gen, dtype=torch.float64) * sigma / batch**0.5 for _ in range(2))
+    cos = float(torch.nn.functional.cosine_similarity(a, b, dim=0))
+    assert bench.noise_scale_from_cosine(cos, batch) == pytest.approx(truth, rel=0.25)
+    assert bench.noise_scale_from_cosine(-0.01, batch) == math.inf
 
 
 def test_gradient_noise_of_a_ppo_checkpoint(tmp_path):
@@ -92,6 +98,7 @@ def test_gradient_noise_of_a_ppo_checkpoint(tmp_path):
     (wider,) = bench.main([ckpt, "--batches", "2", "--envs", "3"])  # 3 envs of the run's 256 steps
     assert wider["frames_per_batch"] == 768
     assert len(summary["batches"]) == 3 and -1.0 <= summary["cos_mean"] <= 1.0
+    assert summary["noise_scale_from_cos"] > 0
     assert all(r["trace"] > 0 for r in summary["batches"])
 
     # the per-env shares average to the gradient of the whole batch's objective
