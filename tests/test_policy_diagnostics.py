@@ -88,15 +88,17 @@ def test_gradient_noise_of_a_ppo_checkpoint(tmp_path):
     from footsteps.checkpoint import checkpoint_path
     from footsteps.train import run_training
 
-    run_training(make_config("algo.total_frames=1024", "env.termination.max_steps=40"), tmp_path / "run")
+    small = ["algo.total_frames=128", "algo.frames_per_batch=64", "algo.minibatch_size=32"]
+    small.append("env.termination.max_steps=40")
+    run_training(make_config(*small), tmp_path / "run")
     bench = _load_benchmark("gradient_noise")
     ckpt = str(checkpoint_path(tmp_path / "run"))
     out = tmp_path / "noise.json"
     (summary,) = bench.main([ckpt, "--batches", "3", "--out", str(out)])
-    assert summary["frames"] == 1024 and summary["frames_per_batch"] == 512 and out.exists()
+    assert summary["frames"] == 128 and summary["frames_per_batch"] == 64 and out.exists()
     assert set(summary["cos_by_param_mean"]) >= {"module.0.module.log_std"}
-    (wider,) = bench.main([ckpt, "--batches", "2", "--envs", "3"])  # 3 envs of the run's 256 steps
-    assert wider["frames_per_batch"] == 768
+    (wider,) = bench.main([ckpt, "--batches", "2", "--envs", "3"])  # 3 envs of the run's 32 steps
+    assert wider["frames_per_batch"] == 96
     assert len(summary["batches"]) == 3 and -1.0 <= summary["cos_mean"] <= 1.0
     assert summary["noise_scale_from_cos"] > 0
     assert all(r["trace"] > 0 for r in summary["batches"])
