@@ -57,25 +57,27 @@ class PPOLearner(Learner):
             return None
         self.frames_seen += flat.numel()
         result["train/value_warmup"] = float(warming)
-        result.update(self.trust_region_stats(flat))  # before the statistics below move
+        observation = flat.get("observation")
+        with torch.no_grad():
+            now = self.models.head(observation)  # the updated policy, before the statistics move
+        result.update(self.trust_region_stats(flat, now))
         if algo.obs_norm_frames is None or seen < algo.obs_norm_frames:
-            result["train/kl_obs_norm"] = self._update_obs_norm(flat.get("observation"))
+            result["train/kl_obs_norm"] = self._update_obs_norm(observation, now)
         log_std = self._log_std(flat)
         result["loss/action_std"] = float(log_std.exp().mean())
         return {**result, **critic_fit, "train/policy_entropy": gaussian_entropy(log_std)}
 
     @torch.no_grad()
-    def _update_obs_norm(self, observation: torch.Tensor) -> float:
+    def _update_obs_norm(self, observation: torch.Tensor, before: tuple[torch.Tensor, torch.Tensor]) -> float:
         """Update the observation statistics from the batch (with algo.obs_norm_preserve, the
         networks' input layers re-expressed in them); returns how far that alone moved the
-        policy on it (the exact KL, nats): a change outside the trust region that train/kl
-        does not see."""
-        loc, scale = self.models.head(observation)
+        policy on it from `before` (its loc and scale there; the exact KL, nats): a change
+        outside the trust region that train/kl does not see."""
         if self.cfg.algo.obs_norm_preserve:
             update_preserving(self.obs_norm, observation, list(self.models.input_layers))
         else:
             self.obs_norm.update(observation)
-        return float(gaussian_kl(loc, scale, *self.models.head(observation)).mean())
+        return float(gaussian_kl(*before, *self.models.head(observation)).mean())
 
     @torch.no_grad()
     def _log_std(self, flat: TensorDictBase) -> torch.Tensor:
@@ -197,21 +199,25 @@ class PPOLearner(Learner):
                 group["lr"] = min(1e-2, group["lr"] * 1.5)
 
     @torch.no_grad()
-    def exact_kl(self, batch: TensorDictBase) -> float:
-        """Mean over `batch` of KL(collecting policy || policy now), in nats over all action dims."""
-        loc, scale = self.models.head(batch.get("observation"))
+    def exact_kl(self, batch: TensorDictBase, now: tuple[torch.Tensor, torch.Tensor] | None = None) -> float:
+        """Mean over `batch` of KL(collecting policy || policy now), in nats over all action dims;
+        `now`: the policy's loc and scale on the batch, where the caller has them already."""
+        loc, scale = self.models.head(batch.get("observation")) if now is None else now
         return float(gaussian_kl(batch.get("loc"), batch.get("scale"), loc, scale).mean())
 
     @torch.no_grad()
-    def trust_region_stats(self, batch: TensorDictBase) -> dict[str, float]:
+    def trust_region_stats(
+        self, batch: TensorDictBase, now: tuple[torch.Tensor, torch.Tensor] | None = None
+    ) -> dict[str, float]:
         """How far this update moved the policy, on the whole batch: the exact KL (train/kl),
         the k3 estimate from the batch's own actions (train/kl_k3, for comparison) and the
-        fraction of those actions whose probability ratio left [1 - eps, 1 + eps]."""
+        fraction of those actions whose probability ratio left [1 - eps, 1 + eps]. `now` as
+        for exact_kl."""
         log_ratio = self._log_ratio(batch)
         ratio = log_ratio.exp()
         eps = self.cfg.algo.clip_epsilon
         return {
-            "train/kl": self.exact_kl(batch),
+            "train/kl": self.exact_kl(batch, now),
             "train/kl_k3": float((torch.expm1(log_ratio) - log_ratio).mean()),
             "train/clip_fraction": float(((ratio - 1).abs() > eps).float().mean()),
             "train/ratio_max": float(ratio.max()),
