@@ -30,8 +30,13 @@ lint: $(STAMP)  ## the lint, format and layering gate (ruff, import-linter: pypr
 	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports
 
+# Two pytest-xdist workers: most tests wait on a child process's imports or on one MuJoCo thread,
+# so two share 2 cores well (the suite 722 s -> 453 s here). PYTEST_WORKERS=auto on a larger
+# machine, PYTEST_WORKERS=0 for one process.
+PYTEST_WORKERS ?= 2
+
 test: lint $(TEST_STAMP)  ## the lint gate, then the test suite (PYTEST_ARGS="-m slow" for the slow ones)
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) $(PYTEST_ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/env_throughput.py
