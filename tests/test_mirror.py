@@ -164,15 +164,15 @@ def test_mirror_loss_is_zero_for_an_equivariant_policy_and_trains_towards_it(map
     def symmetric(x):
         return 0.5 * (net(x) + a(net(obs_map(x))))
 
-    assert float(MirrorLoss(maps, KEYS, symmetric)(batch)) < 1e-20
-    first = float(loss(batch))
+    assert MirrorLoss(maps, KEYS, symmetric)(batch).detach().item() < 1e-20
+    first = loss(batch).detach().item()
     opt = torch.optim.Adam(net.parameters(), lr=1e-2)
     for _ in range(50):
         opt.zero_grad()
         value = loss(batch)
         value.backward()
         opt.step()
-    assert first > 0 and float(loss(batch)) < 0.2 * first
+    assert first > 0 and loss(batch).detach().item() < 0.2 * first
 
 
 def test_trainer_adds_the_mirror_loss(tmp_path):
@@ -235,4 +235,4 @@ def test_decoder_mirror_loss_compares_decoded_joint_targets(tmp_path, maps):
         plain = decoder.decoder(proprio, net(obs).clamp(-3, 3))
         mirrored = decoder.decoder(proprio_map(proprio), net(obs_map(obs)).clamp(-3, 3))
         expected = (mirrored - maps.action(plain)).square().mean()
-    assert float(value) == pytest.approx(float(expected), rel=1e-5)
+    assert value.detach().item() == pytest.approx(float(expected), rel=1e-5)

@@ -121,7 +121,11 @@ def random_batch(n=32, obs=1, act=1, terminated=None, done=None, seed=0):
 
 def collect(learner, env, batches, frames_per_batch=32):
     collector = Collector(
-        env, learner.policy, frames_per_batch=frames_per_batch, total_frames=batches * frames_per_batch
+        env,
+        learner.policy,
+        frames_per_batch=frames_per_batch,
+        total_frames=batches * frames_per_batch,
+        auto_register_policy_transforms=False,  # as footsteps' collectors: the env has what the policy reads
     )
     out = []
     try:
