@@ -20,8 +20,9 @@ each recipe's frames-to-threshold to the first recipe's, per seed (equal frames 
 
 --eval-every N rolls the policy out every N frames as `python -m footsteps.evaluate` does:
 deterministic, without the balance assist, --eval-episodes episodes per walking mode of the
-run. With the assist on, that is the only curve that says what the policy does on its own
-(records' `eval`, markers in the plot; its seconds are left out of `wall_s`).
+run (--eval-modes names others: forward,backward,lateral,curved,stairs). With the assist on,
+that is the only curve that says what the policy does on its own (records' `eval`, markers in
+the plot; its seconds are left out of `wall_s`).
 """
 
 from __future__ import annotations
@@ -143,9 +144,18 @@ def thresholds(records: list[dict]) -> dict[str, dict]:
     return out
 
 
-def evaluate_unassisted(cfg, actor, episodes: int, seed: int) -> dict[str, dict]:
-    """The policy's deterministic episodes without the balance assist, per walking mode that
-    cfg's planner draws (footsteps.rollouts.modes.mode_config turns the assist off):
+def run_modes(cfg) -> list[str]:
+    """The walking modes a run trains on: those its planner draws, and stairs where its stairs
+    curriculum raises the forward plans off the floor within its frame budget."""
+    modes = [m for m, p in cfg.task.planner.mode_probs.items() if p > 0]
+    if "forward" in modes and cfg.task.stairs_curriculum.height(cfg.algo.total_frames) > 0:
+        modes.append("stairs")
+    return modes
+
+
+def evaluate_unassisted(cfg, actor, episodes: int, seed: int, modes: list[str] | None = None) -> dict[str, dict]:
+    """The policy's deterministic episodes without the balance assist, per walking mode of
+    `modes` (default: run_modes(cfg); footsteps.rollouts.modes.mode_config turns the assist off):
     {mode: {episode_length, fall_rate, footsteps_reached, episodes}}."""
     import copy
 
@@ -156,7 +166,7 @@ def evaluate_unassisted(cfg, actor, episodes: int, seed: int) -> dict[str, dict]
 
     policy = copy.deepcopy(actor).eval()  # training goes on with the original
     out = {}
-    for mode in (m for m, p in cfg.task.planner.mode_probs.items() if p > 0):
+    for mode in modes or run_modes(cfg):
         num_envs = min(episodes, cfg.env.num_envs)
         eval_cfg, curriculum_frames = mode_config(cfg, mode, num_envs)
         env = make_env(eval_cfg, seed=seed)
@@ -208,9 +218,11 @@ def run_one(
     eval_every: int = 0,
     eval_episodes: int = 16,
     previous: dict | None = None,
+    eval_modes: list[str] | None = None,
 ) -> dict:
     """Train one recipe on one seed; the run (appended to `runs` first) fills as it trains.
-    With eval_every > 0, also evaluate_unassisted every eval_every frames. With `previous` (a run
+    With eval_every > 0, also evaluate_unassisted every eval_every frames (in eval_modes, default
+    the run's own). With `previous` (a run
     of a learning.json, already in `runs`), resume its checkpoint in run_dir and extend its records."""
     from omegaconf import OmegaConf
 
@@ -273,7 +285,7 @@ def run_one(
                 row["term_" + key.rsplit("/", 1)[-1]] = float(value)
         if eval_every > 0 and row["frames"] >= evaluation["next"]:
             t0 = time.perf_counter()
-            row["eval"] = evaluate_unassisted(cfg, trainer.policy, eval_episodes, seed + 10_000)
+            row["eval"] = evaluate_unassisted(cfg, trainer.policy, eval_episodes, seed + 10_000, eval_modes)
             evaluation["seconds"] += time.perf_counter() - t0
             while evaluation["next"] <= row["frames"]:
                 evaluation["next"] += eval_every
@@ -287,7 +299,7 @@ def run_one(
         last = run["records"][-1] if run["records"] else None
         if run["complete"] and eval_every > 0 and last is not None and "eval" not in last:
             # The budget rarely falls on a multiple of eval_every: the final policy is evaluated too.
-            last["eval"] = evaluate_unassisted(cfg, trainer.policy, eval_episodes, seed + 10_000)
+            last["eval"] = evaluate_unassisted(cfg, trainer.policy, eval_episodes, seed + 10_000, eval_modes)
     finally:
         trainer.close()
     run["thresholds"] = thresholds(run["records"])
@@ -601,6 +613,12 @@ def main(argv=None) -> dict:
     )
     parser.add_argument("--eval-episodes", type=int, default=16, help="episodes per mode of each --eval-every")
     parser.add_argument(
+        "--eval-modes",
+        default="",
+        help="comma-separated walking modes to evaluate, e.g. forward,backward,stairs (default: the run's own: "
+        "its planner's modes, and stairs where its stairs curriculum rises within the budget)",
+    )
+    parser.add_argument(
         "--resume",
         type=Path,
         metavar="DIR",
@@ -609,6 +627,14 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     if args.eval_every < 0 or args.eval_episodes < 1:
         parser.error("--eval-every must be >= 0 and --eval-episodes >= 1")
+    from footsteps.rollouts.modes import EVAL_MODES
+
+    eval_modes = [m.strip() for m in args.eval_modes.split(",") if m.strip()]
+    unknown = [m for m in eval_modes if m not in EVAL_MODES]
+    if unknown:
+        parser.error(f"--eval-modes: {', '.join(unknown)} not among {', '.join(EVAL_MODES)}")
+    if eval_modes and args.resume:
+        parser.error("--resume takes its evaluation modes from DIR/learning.json")
     if args.resume and (args.compare or args.out or args.recipe != "fast"):
         parser.error("--resume takes its recipes, seeds and folder from DIR/learning.json")
     if args.table:
@@ -643,6 +669,7 @@ def main(argv=None) -> dict:
             "machine": machine(),
             "eval_every": args.eval_every,
             "eval_episodes": args.eval_episodes,
+            "eval_modes": eval_modes or None,  # None: each run's own (run_modes)
             "commit": commit(),
             "started": datetime.now(timezone.utc).isoformat(),
             "runs": [],
@@ -707,6 +734,7 @@ def main(argv=None) -> dict:
                 eval_every=result["eval_every"],
                 eval_episodes=result["eval_episodes"],
                 previous=previous.get((recipe, seed)),
+                eval_modes=result.get("eval_modes"),  # absent from files written before it existed
             )
             plot(result, png_path)
     result["machine"]["loadavg_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None

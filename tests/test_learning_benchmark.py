@@ -271,3 +271,36 @@ def test_an_init_from_run_is_plotted_from_where_its_start_ended(tmp_path):
     path = tmp_path / "learning.json"
     path.write_text(json.dumps({"runs": [run], "arch": "simple", "modes": "forward", "extra_overrides": []}))
     assert "| 1,000 (stopped) after init_from's 5,000 |" in bench.markdown_table([path])
+
+
+def test_a_run_with_rising_stairs_is_evaluated_on_stairs_too():
+    """run_modes: the planner's modes, plus stairs once the stairs curriculum lifts the forward
+    plans within the budget; --eval-modes names others, and an unknown one is refused."""
+    bench = load_benchmark()
+    modes = bench.mode_overrides("standing:0.5,forward:0.5")
+    flat, _ = bench.compose_config("fast", "simple", 100_000, 0, modes + TINY)
+    assert bench.run_modes(flat) == ["standing", "forward"]  # the curriculum starts at 30M frames
+    stairs = ["task.stairs_curriculum.start_frames=0", "task.stairs_curriculum.end_frames=50000"]
+    rising, _ = bench.compose_config("fast", "simple", 100_000, 0, modes + TINY + stairs)
+    assert bench.run_modes(rising) == ["standing", "forward", "stairs"]
+    standing, _ = bench.compose_config("fast", "simple", 100_000, 0, bench.mode_overrides("standing") + stairs)
+    assert bench.run_modes(standing) == ["standing"]  # stairs are forward plans lifted
+    with pytest.raises(SystemExit):
+        bench.main(["--frames", "256", "--eval-every", "256", "--eval-modes", "forward,upstairs"])
+
+
+def test_eval_modes_evaluates_the_modes_named(tmp_path):
+    """evaluate_unassisted in modes other than the run's: stairs at the curriculum's full height."""
+    from footsteps.learners.ppo.builders import make_models
+    from footsteps.rollouts.env import make_env
+
+    bench = load_benchmark()
+    cfg, _ = bench.compose_config("fast", "simple", 1024, 0, bench.mode_overrides("standing") + TINY)
+    env = make_env(cfg, seed=0)
+    try:
+        actor, _critic, _norm = make_models(cfg, env)
+    finally:
+        env.close()
+    result = bench.evaluate_unassisted(cfg, actor, episodes=1, seed=0, modes=["backward", "stairs"])
+    assert list(result) == ["backward", "stairs"]
+    assert all(r["episodes"] == 1 and 1 <= r["episode_length"] <= 40 for r in result.values())
