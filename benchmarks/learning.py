@@ -222,8 +222,8 @@ def run_one(
 ) -> dict:
     """Train one recipe on one seed; the run (appended to `runs` first) fills as it trains.
     With eval_every > 0, also evaluate_unassisted every eval_every frames (in eval_modes, default
-    the run's own). With `previous` (a run
-    of a learning.json, already in `runs`), resume its checkpoint in run_dir and extend its records."""
+    the run's own). With `previous` (a run of a learning.json, already in `runs`), resume its
+    checkpoint in run_dir and extend its records."""
     from omegaconf import OmegaConf
 
     from footsteps.training.episode_stats import EpisodeCounts
@@ -627,12 +627,13 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     if args.eval_every < 0 or args.eval_episodes < 1:
         parser.error("--eval-every must be >= 0 and --eval-episodes >= 1")
-    from footsteps.rollouts.modes import EVAL_MODES
+    from footsteps.rollouts.modes import check_modes
 
     eval_modes = [m.strip() for m in args.eval_modes.split(",") if m.strip()]
-    unknown = [m for m in eval_modes if m not in EVAL_MODES]
-    if unknown:
-        parser.error(f"--eval-modes: {', '.join(unknown)} not among {', '.join(EVAL_MODES)}")
+    try:
+        eval_modes = check_modes(eval_modes) if eval_modes else []
+    except ValueError as error:
+        parser.error(f"--eval-modes: {error}")
     if eval_modes and args.resume:
         parser.error("--resume takes its evaluation modes from DIR/learning.json")
     if args.resume and (args.compare or args.out or args.recipe != "fast"):

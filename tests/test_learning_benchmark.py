@@ -285,8 +285,9 @@ def test_a_run_with_rising_stairs_is_evaluated_on_stairs_too():
     assert bench.run_modes(rising) == ["standing", "forward", "stairs"]
     standing, _ = bench.compose_config("fast", "simple", 100_000, 0, bench.mode_overrides("standing") + stairs)
     assert bench.run_modes(standing) == ["standing"]  # stairs are forward plans lifted
-    with pytest.raises(SystemExit):
-        bench.main(["--frames", "256", "--eval-every", "256", "--eval-modes", "forward,upstairs"])
+    for bad in ("forward,upstairs", "forward,forward"):
+        with pytest.raises(SystemExit):
+            bench.main(["--frames", "256", "--eval-every", "256", "--eval-modes", bad])
 
 
 def test_eval_modes_evaluates_the_modes_named(tmp_path):
