@@ -18,7 +18,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from footsteps.envs.config import EnvConfig, RandomizationConfig, TaskConfig
+from footsteps.envs.config import EnvConfig, RandomizationConfig, RewardConfig, TaskConfig
 from footsteps.envs.footstep_env import FootstepEnv
 from footsteps.learners.normalization import ObservationNorm, ReturnNormalizer, RunningMeanStd
 from footsteps.rewards import terms as T
@@ -35,7 +35,9 @@ def stand_action(env: FootstepEnv) -> torch.Tensor:
 @pytest.fixture(scope="module")
 def forward_env():
     task = TaskConfig(planner=PlannerConfig(mode_probs={"forward": 1.0}))
-    env = FootstepEnv(EnvConfig(num_envs=2, randomization=NO_RANDOMIZATION), task=task, seed=3)
+    reward = RewardConfig()
+    reward.terms["balance"].weight = 0.1  # every term on, so each is checked below
+    env = FootstepEnv(EnvConfig(num_envs=2, randomization=NO_RANDOMIZATION), task=task, reward=reward, seed=3)
     yield env
     env.close()
 
@@ -160,6 +162,8 @@ def _independent_state(
         "prev_action": prev_action,
         "torque": torque,
         "prev_torque": prev_torque,
+        "com_pos": data.subtree_com[root],
+        "com_vel": data.qvel[:3],  # the root's free joint: world-frame linear velocity first
     }
     return TensorDict(
         {k: torch.as_tensor(np.asarray(v), dtype=torch.float32).unsqueeze(0) for k, v in state.items()}, batch_size=[1]

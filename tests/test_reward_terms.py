@@ -13,6 +13,7 @@ from footsteps.rewards import (
     THESIS_WEIGHTS,
     RewardTermSet,
     action,
+    balance,
     grf,
     height,
     orient,
@@ -58,6 +59,9 @@ def ideal_state(**overrides) -> TensorDict:
         "prev_action": [[0.0] * NUM_ACTIONS],
         "torque": [[0.0] * 6],
         "prev_torque": [[0.0] * 6],
+        # Still, with the centre of mass right over the soles' midpoint (0.15, 0, 0.025).
+        "com_pos": [[0.15, 0.0, 1.0]],
+        "com_vel": [[0.0, 0.0, 0.0]],
     }
     values.update(overrides)
     return TensorDict({k: torch.tensor(v, dtype=torch.float32) for k, v in values.items()}, batch_size=[1])
@@ -234,6 +238,33 @@ def test_upper_horizontal_lean_of_the_head():
     assert_value(upper(state), math.exp(-10 * 0.25))
 
 
+# --- balance ---------------------------------------------------------------------------------
+
+
+def test_balance_scores_the_capture_point_against_the_soles_midpoint():
+    # Soles' midpoint (0.15, 0); centre of mass 0.1 m ahead of it, 1.0 m above the ground, moving
+    # (-0.1, 0.2, 0.5) m/s: capture point = com_xy + v_xy * sqrt(1.0 / 9.81); v_z plays no part.
+    t = math.sqrt(1.0 / 9.81)
+    state = ideal_state(com_pos=[[0.25, 0.0, 1.0]], com_vel=[[-0.1, 0.2, 0.5]])
+    dx, dy = 0.1 - 0.1 * t, 0.2 * t
+    assert_value(balance(state), math.exp(-100 * (dx * dx + dy * dy)))
+    assert_value(balance(state, scale=10.0), math.exp(-10 * (dx * dx + dy * dy)))
+
+
+def test_balance_forgives_a_lean_the_velocity_is_bringing_back():
+    # 5 cm ahead and moving back at exactly the speed that brings the capture point home.
+    back = -0.05 / math.sqrt(1.0 / 9.81)
+    assert_value(balance(ideal_state(com_pos=[[0.20, 0.0, 1.0]], com_vel=[[back, 0.0, 0.0]])), 1.0)
+    assert_value(balance(ideal_state(com_pos=[[0.20, 0.0, 1.0]])), math.exp(-100 * 0.05**2))
+
+
+def test_balance_measures_the_pendulum_from_the_ground_contact():
+    # On a 0.3 m step the same body (com 1.0 m above its contact) scores the same.
+    flat = ideal_state(com_pos=[[0.2, 0.0, 1.0]], com_vel=[[0.3, 0.0, 0.0]])
+    raised = ideal_state(com_pos=[[0.2, 0.0, 1.3]], com_vel=[[0.3, 0.0, 0.0]], ground_z=[0.3])
+    assert balance(raised).item() == pytest.approx(balance(flat).item(), abs=TOL)
+
+
 # --- action, torque -------------------------------------------------------------------------
 
 
@@ -300,14 +331,14 @@ def test_terms_are_finite_for_zero_distances_forces_and_speeds():
 # --- configured evaluation ------------------------------------------------------------------
 
 
-def test_thesis_weights_cover_every_term_and_sum_to_one():
-    assert set(THESIS_WEIGHTS) == set(REWARD_TERMS)
+def test_thesis_weights_cover_every_thesis_term_and_sum_to_one():
+    assert set(REWARD_TERMS) - set(THESIS_WEIGHTS) == {"balance"}  # ours, not the thesis's
     assert sum(THESIS_WEIGHTS.values()) == pytest.approx(1.0)
 
 
 def test_weighted_sum_of_the_thesis_reward_in_the_ideal_state_is_one():
     terms = RewardTermSet(thesis_cfg())(ideal_state())
-    assert set(terms) == set(REWARD_TERMS)
+    assert set(terms) == set(THESIS_WEIGHTS)
     assert_value(weighted(terms, THESIS_WEIGHTS), 1.0)
 
 

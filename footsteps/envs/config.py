@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
-from footsteps.rewards import THESIS_WEIGHTS
+from footsteps.rewards import REWARD_TERMS, THESIS_WEIGHTS
 from footsteps.sim.model import WALKER_OBSERVABLES
 from footsteps.task.balance_assist import BalanceAssist
 from footsteps.task.curriculum import ModeCurriculum, StairsCurriculum, StrideCurriculum
@@ -126,7 +126,9 @@ class RewardTermConfig:
 
 
 def _thesis_terms() -> dict[str, RewardTermConfig]:
-    return {name: RewardTermConfig(weight=w) for name, w in THESIS_WEIGHTS.items()}
+    """The thesis's weights, and every other term at weight 0 (so `reward.terms.<name>.weight=`
+    switches it on without a `+`)."""
+    return {name: RewardTermConfig(weight=THESIS_WEIGHTS.get(name, 0.0)) for name in REWARD_TERMS}
 
 
 @dataclass

@@ -481,6 +481,7 @@ class FootstepEnv(EnvBase):
     def _reward_state(self, task: TensorDict, action, mean=None) -> TensorDict:
         """The published task state plus what only the reward terms read (footsteps.rewards)."""
         ep, sim = self.episode, self.physics.sim
+        adr = self.hm.root_dof_adr
         extra = {
             "action": action,
             "prev_action": ep.prev_action,
@@ -488,6 +489,8 @@ class FootstepEnv(EnvBase):
             "prev_action_mean": ep.prev_action_mean,
             "torque": sim.sensordata[:, self._index.torque_adr],
             "prev_torque": ep.prev_torque,
+            "com_pos": sim.subtree_com[:, self.hm.root_body],
+            "com_vel": sim.qvel[:, adr : adr + 3],  # a free joint's linear velocity: world frame
         }
         state = task.copy()  # shallow: the same tensors
         state.set("body_weight", self._body_weight)

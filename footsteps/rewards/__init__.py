@@ -1,10 +1,11 @@
-"""Reward terms of thesis Table 5.2 and their configured evaluation."""
+"""Reward terms of thesis Table 5.2 (and the balance term beside them) and their configured evaluation."""
 
 from footsteps.rewards.compute import RewardTermSet
 from footsteps.rewards.terms import (
     REWARD_TERMS,
     THESIS_WEIGHTS,
     action,
+    balance,
     grf,
     height,
     orient,
@@ -19,6 +20,7 @@ __all__ = [
     "THESIS_WEIGHTS",
     "RewardTermSet",
     "action",
+    "balance",
     "grf",
     "height",
     "orient",

@@ -20,6 +20,9 @@ State keys read here (float32, world frame, SI units):
     action_mean, prev_action_mean [N,A]  the policy's mean joint targets now and before (the
                                      sampled ones where the policy's mean is not at hand)
     torque, prev_torque [N,6]        torque sensor readings now and at the previous step
+    com_pos [N,3]          the whole body's centre of mass
+    com_vel [N,3]          the root's (pelvis') linear velocity, which tracks the centre of mass's
+                           in a standing body (the balance assist reads the same)
 """
 
 import math
@@ -141,6 +144,22 @@ def torque(state: TensorDict, *, scale: float = 0.25) -> torch.Tensor:
     return torch.exp(-scale * change)
 
 
+def balance(state: TensorDict, *, scale: float = 100.0, gravity: float = 9.81) -> torch.Tensor:
+    """Capture point over the feet: a dense balance signal (not in the thesis; weight 0 there).
+
+    The capture point (Pratt et al. 2006) is where the walker, as a linear inverted pendulum,
+    would come to rest: com_xy + v_xy * sqrt(h / g), with h the centre of mass's height above the
+    lowest foot contact. It is scored against the soles' midpoint, exp(-scale * d^2) (scale 100:
+    0.78 at 5 cm, 0.37 at 10 cm). The thesis terms say nothing about balance until a fall ends
+    the episode, seconds after its cause; this one scores a lean the step it starts.
+    """
+    com = state["com_pos"]
+    pendulum = (com[:, 2] - state["ground_z"]).clamp_min(0.1)
+    capture = com[:, :2] + state["com_vel"][:, :2] * torch.sqrt(pendulum / gravity).unsqueeze(-1)
+    support = state["foot_pos"][:, :, :2].mean(dim=1)
+    return torch.exp(-scale * (capture - support).square().sum(dim=-1))
+
+
 REWARD_TERMS: dict[str, Callable[..., torch.Tensor]] = {
     "grf": grf,
     "spd": spd,
@@ -150,6 +169,7 @@ REWARD_TERMS: dict[str, Callable[..., torch.Tensor]] = {
     "upper": upper,
     "action": action,
     "torque": torque,
+    "balance": balance,
 }
 
 # Thesis Eq. 5.1 / Table 5.2; the weights sum to 1. The one copy: RewardConfig's default
