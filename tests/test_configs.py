@@ -180,7 +180,9 @@ def test_paper_is_thesis_table_7_1(arch, overrides):
     assert math.isclose(cfg.task.stairs_curriculum.height(80e6), cfg.task.stairs_curriculum.max_height)
     assert math.isclose(cfg.task.stairs_curriculum.max_height, 0.1)
     assert cfg.env.termination.max_steps == 800
-    assert {k: t.weight for k, t in cfg.reward.terms.items()} == THESIS_REWARD_WEIGHTS
+    # The thesis's terms at its weights, and our own (balance) off.
+    assert {k: t.weight for k, t in cfg.reward.terms.items() if t.weight} == THESIS_REWARD_WEIGHTS
+    assert cfg.reward.terms["balance"].weight == 0
     # The batch splits into whole env steps and whole minibatches.
     assert algo.frames_per_batch % cfg.env.num_envs == 0
     assert algo.frames_per_batch % algo.minibatch_size == 0
@@ -480,7 +482,7 @@ def test_env_side_dataclass_defaults_equal_the_group_files():
     assert cfg.env == EnvConfig()
     assert cfg.task == TaskConfig()
     assert cfg.reward == RewardConfig()
-    assert {k: t.weight for k, t in RewardConfig().terms.items()} == THESIS_REWARD_WEIGHTS
+    assert {k: t.weight for k, t in RewardConfig().terms.items()} == dict(THESIS_REWARD_WEIGHTS, balance=0.0)
 
 
 @pytest.mark.parametrize("group", ["algo", "arch", "collector", "logger"])
