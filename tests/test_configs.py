@@ -182,7 +182,7 @@ def test_paper_is_thesis_table_7_1(arch, overrides):
     assert cfg.env.termination.max_steps == 800
     # The thesis's terms at its weights, and our own (balance) off.
     assert {k: t.weight for k, t in cfg.reward.terms.items() if t.weight} == THESIS_REWARD_WEIGHTS
-    assert cfg.reward.terms["balance"].weight == 0
+    assert cfg.reward.terms["balance"].weight == 0 and cfg.reward.terms["clearance"].weight == 0
     # The batch splits into whole env steps and whole minibatches.
     assert algo.frames_per_batch % cfg.env.num_envs == 0
     assert algo.frames_per_batch % algo.minibatch_size == 0
@@ -482,7 +482,7 @@ def test_env_side_dataclass_defaults_equal_the_group_files():
     assert cfg.env == EnvConfig()
     assert cfg.task == TaskConfig()
     assert cfg.reward == RewardConfig()
-    assert {k: t.weight for k, t in RewardConfig().terms.items()} == dict(THESIS_REWARD_WEIGHTS, balance=0.0)
+    assert {k: t.weight for k, t in RewardConfig().terms.items()} == dict(THESIS_REWARD_WEIGHTS, balance=0.0, clearance=0.0)
 
 
 @pytest.mark.parametrize("group", ["algo", "arch", "collector", "logger"])

@@ -555,7 +555,7 @@ def test_experiment_paper_is_the_thesis_env_task_and_reward(arch):
     assert term.max_steps == 800 and term.max_tilt is None
     assert list(env.observation_keys)[-2:] == ["clock", "footsteps"]
     assert len(env.observation_keys) == 15
-    assert {k: t.weight for k, t in reward.terms.items()} == dict(THESIS_WEIGHTS, balance=0.0)
+    assert {k: t.weight for k, t in reward.terms.items()} == dict(THESIS_WEIGHTS, balance=0.0, clearance=0.0)
     assert all(t.ramp_frames == 0 and not t.params.get("mean_action", False) for t in reward.terms.values())
     assert dict(task.planner.mode_probs) == {
         "standing": 0.05,

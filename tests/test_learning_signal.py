@@ -37,6 +37,7 @@ def forward_env():
     task = TaskConfig(planner=PlannerConfig(mode_probs={"forward": 1.0}))
     reward = RewardConfig()
     reward.terms["balance"].weight = 0.1  # every term on, so each is checked below
+    reward.terms["clearance"].weight = 0.1
     env = FootstepEnv(EnvConfig(num_envs=2, randomization=NO_RANDOMIZATION), task=task, reward=reward, seed=3)
     yield env
     env.close()

@@ -14,6 +14,7 @@ from footsteps.rewards import (
     RewardTermSet,
     action,
     balance,
+    clearance,
     grf,
     height,
     orient,
@@ -27,8 +28,9 @@ WEIGHT = 700.0  # body weight m*g in N; half of it, 350 N, is a fully loaded foo
 NUM_ACTIONS = 56
 TOL = 1e-5
 ROOT_HEIGHT = 1.1  # the height goal of these states (the env uses its stand pose's)
-# Params a term has no default for: the env supplies them (the height goal).
-REQUIRED = {"height": {"goal": ROOT_HEIGHT}}
+# Params a term has no default for: the env supplies them (the height goal); and the clearance
+# the ideal state's swing foot, 5 cm up, fully earns.
+REQUIRED = {"height": {"goal": ROOT_HEIGHT}, "clearance": {"height": 0.05}}
 
 
 def bound_terms():
@@ -265,6 +267,23 @@ def test_balance_measures_the_pendulum_from_the_ground_contact():
     assert balance(raised).item() == pytest.approx(balance(flat).item(), abs=TOL)
 
 
+def test_clearance_scores_the_swing_foot_lift_as_a_fraction_of_the_height():
+    # The right foot swings 0.05 m above the lowest contact; the left, in stance, is not scored.
+    assert_value(clearance(ideal_state()), 0.5)
+    assert_value(clearance(ideal_state(), height=0.04), 1.0)  # capped
+    assert_value(clearance(ideal_state(foot_pos=[[[0.0, 0.1, 0.3], [0.3, -0.1, 0.02]]])), 0.2)
+    # Measured from the lowest foot contact, as on a stair tread 0.1 m up.
+    assert_value(clearance(ideal_state(foot_pos=[[[0.0, 0.1, 0.1], [0.3, -0.1, 0.17]]], ground_z=[0.1])), 0.7)
+
+
+def test_clearance_is_zero_with_no_foot_in_swing():
+    stance = {"grf_indicator": [[1.0, 1.0]], "spd_indicator": [[-1.0, -1.0]]}
+    assert_value(clearance(ideal_state(**stance)), 0.0)
+    # A smoothed indicator weights each swinging foot by how far into swing it is.
+    half = ideal_state(spd_indicator=[[0.25, 0.75]], foot_pos=[[[0.0, 0.1, 0.1], [0.3, -0.1, 0.02]]])
+    assert_value(clearance(half), (0.25 * 1.0 + 0.75 * 0.2) / 1.0)
+
+
 # --- action, torque -------------------------------------------------------------------------
 
 
@@ -332,7 +351,7 @@ def test_terms_are_finite_for_zero_distances_forces_and_speeds():
 
 
 def test_thesis_weights_cover_every_thesis_term_and_sum_to_one():
-    assert set(REWARD_TERMS) - set(THESIS_WEIGHTS) == {"balance"}  # ours, not the thesis's
+    assert set(REWARD_TERMS) - set(THESIS_WEIGHTS) == {"balance", "clearance"}  # ours, not the thesis's
     assert sum(THESIS_WEIGHTS.values()) == pytest.approx(1.0)
 
 

@@ -1,4 +1,4 @@
-"""Reward terms of thesis Table 5.2 (and the balance term beside them) and their configured evaluation."""
+"""Reward terms of thesis Table 5.2 (and the balance and clearance terms beside them) and their configured evaluation."""
 
 from footsteps.rewards.compute import RewardTermSet
 from footsteps.rewards.terms import (
@@ -6,6 +6,7 @@ from footsteps.rewards.terms import (
     THESIS_WEIGHTS,
     action,
     balance,
+    clearance,
     grf,
     height,
     orient,
@@ -21,6 +22,7 @@ __all__ = [
     "RewardTermSet",
     "action",
     "balance",
+    "clearance",
     "grf",
     "height",
     "orient",

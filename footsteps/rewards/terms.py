@@ -160,6 +160,20 @@ def balance(state: TensorDict, *, scale: float = 100.0, gravity: float = 9.81) -
     return torch.exp(-scale * (capture - support).square().sum(dim=-1))
 
 
+def clearance(state: TensorDict, *, height: float = 0.1) -> torch.Tensor:
+    """Swing feet lifted: the sole height above the lowest foot contact of the foot (or feet) the
+    gait clock puts in swing, as a fraction of ``height`` (m; capped at 1) (not in the thesis;
+    weight 0 there).
+
+    The spd term pays a swinging foot for speed, which a shuffle earns without lifting it; a
+    0.1 m stair tread needs the sole 0.1 m up. With no foot in swing (double stance, standing)
+    the term is 0.
+    """
+    swing = state["spd_indicator"].clamp_min(0.0)  # the swing weight of each foot, 0 in stance
+    lift = (state["foot_pos"][:, :, 2] - state["ground_z"].unsqueeze(-1)).clamp(0.0, height) / height
+    return (swing * lift).sum(dim=-1) / swing.sum(dim=-1).clamp_min(1e-6)
+
+
 REWARD_TERMS: dict[str, Callable[..., torch.Tensor]] = {
     "grf": grf,
     "spd": spd,
@@ -170,6 +184,7 @@ REWARD_TERMS: dict[str, Callable[..., torch.Tensor]] = {
     "action": action,
     "torque": torque,
     "balance": balance,
+    "clearance": clearance,
 }
 
 # Thesis Eq. 5.1 / Table 5.2; the weights sum to 1. The one copy: RewardConfig's default
