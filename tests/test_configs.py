@@ -482,7 +482,8 @@ def test_env_side_dataclass_defaults_equal_the_group_files():
     assert cfg.env == EnvConfig()
     assert cfg.task == TaskConfig()
     assert cfg.reward == RewardConfig()
-    assert {k: t.weight for k, t in RewardConfig().terms.items()} == dict(THESIS_REWARD_WEIGHTS, balance=0.0, clearance=0.0)
+    ours_off = dict(THESIS_REWARD_WEIGHTS, balance=0.0, clearance=0.0)
+    assert {k: t.weight for k, t in RewardConfig().terms.items()} == ours_off
 
 
 @pytest.mark.parametrize("group", ["algo", "arch", "collector", "logger"])

@@ -1,4 +1,4 @@
-"""Reward terms of thesis Table 5.2 (and the balance and clearance terms beside them) and their configured evaluation."""
+"""Reward terms of thesis Table 5.2 (and our balance and clearance terms) and their configured evaluation."""
 
 from footsteps.rewards.compute import RewardTermSet
 from footsteps.rewards.terms import (
