@@ -164,7 +164,7 @@ def _independent_state(
         "torque": torque,
         "prev_torque": prev_torque,
         "com_pos": data.subtree_com[root],
-        "com_vel": data.qvel[:3],  # the root's free joint: world-frame linear velocity first
+        "root_vel": data.qvel[:3],  # the root's free joint: world-frame linear velocity first
     }
     return TensorDict(
         {k: torch.as_tensor(np.asarray(v), dtype=torch.float32).unsqueeze(0) for k, v in state.items()}, batch_size=[1]

@@ -63,7 +63,7 @@ def ideal_state(**overrides) -> TensorDict:
         "prev_torque": [[0.0] * 6],
         # Still, with the centre of mass right over the soles' midpoint (0.15, 0, 0.025).
         "com_pos": [[0.15, 0.0, 1.0]],
-        "com_vel": [[0.0, 0.0, 0.0]],
+        "root_vel": [[0.0, 0.0, 0.0]],
     }
     values.update(overrides)
     return TensorDict({k: torch.tensor(v, dtype=torch.float32) for k, v in values.items()}, batch_size=[1])
@@ -247,7 +247,7 @@ def test_balance_scores_the_capture_point_against_the_soles_midpoint():
     # Soles' midpoint (0.15, 0); centre of mass 0.1 m ahead of it, 1.0 m above the ground, moving
     # (-0.1, 0.2, 0.5) m/s: capture point = com_xy + v_xy * sqrt(1.0 / 9.81); v_z plays no part.
     t = math.sqrt(1.0 / 9.81)
-    state = ideal_state(com_pos=[[0.25, 0.0, 1.0]], com_vel=[[-0.1, 0.2, 0.5]])
+    state = ideal_state(com_pos=[[0.25, 0.0, 1.0]], root_vel=[[-0.1, 0.2, 0.5]])
     dx, dy = 0.1 - 0.1 * t, 0.2 * t
     assert_value(balance(state), math.exp(-100 * (dx * dx + dy * dy)))
     assert_value(balance(state, scale=10.0), math.exp(-10 * (dx * dx + dy * dy)))
@@ -256,14 +256,14 @@ def test_balance_scores_the_capture_point_against_the_soles_midpoint():
 def test_balance_forgives_a_lean_the_velocity_is_bringing_back():
     # 5 cm ahead and moving back at exactly the speed that brings the capture point home.
     back = -0.05 / math.sqrt(1.0 / 9.81)
-    assert_value(balance(ideal_state(com_pos=[[0.20, 0.0, 1.0]], com_vel=[[back, 0.0, 0.0]])), 1.0)
+    assert_value(balance(ideal_state(com_pos=[[0.20, 0.0, 1.0]], root_vel=[[back, 0.0, 0.0]])), 1.0)
     assert_value(balance(ideal_state(com_pos=[[0.20, 0.0, 1.0]])), math.exp(-100 * 0.05**2))
 
 
 def test_balance_measures_the_pendulum_from_the_ground_contact():
     # On a 0.3 m step the same body (com 1.0 m above its contact) scores the same.
-    flat = ideal_state(com_pos=[[0.2, 0.0, 1.0]], com_vel=[[0.3, 0.0, 0.0]])
-    raised = ideal_state(com_pos=[[0.2, 0.0, 1.3]], com_vel=[[0.3, 0.0, 0.0]], ground_z=[0.3])
+    flat = ideal_state(com_pos=[[0.2, 0.0, 1.0]], root_vel=[[0.3, 0.0, 0.0]])
+    raised = ideal_state(com_pos=[[0.2, 0.0, 1.3]], root_vel=[[0.3, 0.0, 0.0]], ground_z=[0.3])
     assert balance(raised).item() == pytest.approx(balance(flat).item(), abs=TOL)
 
 

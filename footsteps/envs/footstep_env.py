@@ -490,7 +490,7 @@ class FootstepEnv(EnvBase):
             "torque": sim.sensordata[:, self._index.torque_adr],
             "prev_torque": ep.prev_torque,
             "com_pos": sim.subtree_com[:, self.hm.root_body],
-            "com_vel": sim.qvel[:, adr : adr + 3],  # a free joint's linear velocity: world frame
+            "root_vel": sim.qvel[:, adr : adr + 3],  # a free joint's linear velocity: world frame
         }
         state = task.copy()  # shallow: the same tensors
         state.set("body_weight", self._body_weight)

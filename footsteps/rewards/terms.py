@@ -21,7 +21,7 @@ State keys read here (float32, world frame, SI units):
                                      sampled ones where the policy's mean is not at hand)
     torque, prev_torque [N,6]        torque sensor readings now and at the previous step
     com_pos [N,3]          the whole body's centre of mass
-    com_vel [N,3]          the root's (pelvis') linear velocity, which tracks the centre of mass's
+    root_vel [N,3]         the root's (pelvis') linear velocity, which tracks the centre of mass's
                            in a standing body (the balance assist reads the same)
 """
 
@@ -149,13 +149,14 @@ def balance(state: TensorDict, *, scale: float = 100.0, gravity: float = 9.81) -
 
     The capture point (Pratt et al. 2006) is where the walker, as a linear inverted pendulum,
     would come to rest: com_xy + v_xy * sqrt(h / g), with h the centre of mass's height above the
-    lowest foot contact. It is scored against the soles' midpoint, exp(-scale * d^2) (scale 100:
-    0.78 at 5 cm, 0.37 at 10 cm). The thesis terms say nothing about balance until a fall ends
-    the episode, seconds after its cause; this one scores a lean the step it starts.
+    lowest foot contact and v the pelvis' velocity standing in for the centre of mass's. It is
+    scored against the soles' midpoint, exp(-scale * d^2) (scale 100: 0.78 at 5 cm, 0.37 at
+    10 cm). The thesis terms say nothing about balance until a fall ends the episode, seconds
+    after its cause; this one scores a lean the step it starts.
     """
     com = state["com_pos"]
     pendulum = (com[:, 2] - state["ground_z"]).clamp_min(0.1)
-    capture = com[:, :2] + state["com_vel"][:, :2] * torch.sqrt(pendulum / gravity).unsqueeze(-1)
+    capture = com[:, :2] + state["root_vel"][:, :2] * torch.sqrt(pendulum / gravity).unsqueeze(-1)
     support = state["foot_pos"][:, :, :2].mean(dim=1)
     return torch.exp(-scale * (capture - support).square().sum(dim=-1))
 
