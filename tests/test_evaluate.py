@@ -73,8 +73,12 @@ def test_every_metric_present_and_finite(evaluated, arch):
     saved = json.loads((out / "metrics.json").read_text())
     assert saved["arch"] == arch
     assert list(saved["modes"]) == ARCH_MODES[arch]
-    terms = [f"{kind}/{name}" for name in saved["reward_weights"] for kind in ("reward_terms", "episode_reward_terms")]
+    # The thesis's 8 terms; the zero-weight ones (balance, clearance) are never computed.
+    active = [name for name, weight in saved["reward_weights"].items() if weight]
+    assert sorted(name for name, weight in saved["reward_weights"].items() if not weight) == ["balance", "clearance"]
+    terms = [f"{kind}/{name}" for name in active for kind in ("reward_terms", "episode_reward_terms")]
     assert len(terms) == 16
+    assert not any(name.endswith(("/balance", "/clearance")) for name in saved["modes"][ARCH_MODES[arch][0]])
     for mode, values in saved["modes"].items():
         for name in [*METRICS, *terms]:
             assert name in values, f"{mode}: {name} missing"
