@@ -27,3 +27,9 @@ checkpoint_every: 50       # 51K frames: each checkpoint rewrites the replay buf
 env:
   termination:
     self_collision: false   # as experiment=fast: only the root-to-feet height ends an episode
+reward:
+  terms:
+    # The capture point over the feet (footsteps/rewards/terms.py, not in the thesis): standing,
+    # 444 and 209 steps evaluated at 100K frames on seeds 0 and 1, against 91 and 69 without it
+    # (docs/learning.md, fifteenth session).
+    balance: {weight: 0.3}

@@ -14,3 +14,6 @@ algo:
 task:
   planner:
     mode_probs: {standing: 0.2, forward: 0.8, backward: 0.0, lateral: 0.0, curved: 0.0}
+reward:
+  terms:
+    balance: {weight: 0.0}   # fast_sac's standing aid, not measured on walking plans (its centre is the soles' midpoint)
