@@ -366,12 +366,15 @@ class FootstepEnv(EnvBase):
         assist, scale = self.task_cfg.balance_assist, self.balance_assist_scale
         if scale == 0.0:
             return None
-        sim, root = self.physics.sim, self.hm.root_body
-        adr = self.hm.root_dof_adr
-        velocity = sim.qvel[:, adr : adr + 3]  # a free joint's linear velocity: world frame
+        com = self.physics.sim.subtree_com[:, self.hm.root_body]
         return assist_force(
-            sim.subtree_com[:, root], self._sole_points(), velocity, scale * assist.stiffness, scale * assist.damping
+            com, self._sole_points(), self._root_velocity(), scale * assist.stiffness, scale * assist.damping
         )
+
+    def _root_velocity(self):
+        """[N, 3] the root's linear velocity: a free joint's first three dofs, in the world frame."""
+        adr = self.hm.root_dof_adr
+        return self.physics.sim.qvel[:, adr : adr + 3]
 
     def _count_diverged(self, diverged) -> None:
         if not self._on_host():  # no host read per step: counted there, read by diverged_count
@@ -481,7 +484,6 @@ class FootstepEnv(EnvBase):
     def _reward_state(self, task: TensorDict, action, mean=None) -> TensorDict:
         """The published task state plus what only the reward terms read (footsteps.rewards)."""
         ep, sim = self.episode, self.physics.sim
-        adr = self.hm.root_dof_adr
         extra = {
             "action": action,
             "prev_action": ep.prev_action,
@@ -490,7 +492,7 @@ class FootstepEnv(EnvBase):
             "torque": sim.sensordata[:, self._index.torque_adr],
             "prev_torque": ep.prev_torque,
             "com_pos": sim.subtree_com[:, self.hm.root_body],
-            "root_vel": sim.qvel[:, adr : adr + 3],  # a free joint's linear velocity: world frame
+            "root_vel": self._root_velocity(),
         }
         state = task.copy()  # shallow: the same tensors
         state.set("body_weight", self._body_weight)
