@@ -474,6 +474,26 @@ def test_a_new_group_option_is_not_overridden(group, tmp_path):
         assert _get(cfg[group], path) == value, f"{group}.{'.'.join(path)}"
 
 
+@pytest.mark.parametrize("base", ["fast_sac", "fast_sac_forward"])
+def test_crossq_is_an_algo_option_over_any_sac_experiment(base):
+    """algo=crossq on a SAC experiment is its CrossQ experiment: the CrossQ settings live once, in
+    conf/algo/crossq.yaml, and the experiment files only name the pair."""
+    crossq = base.replace("sac", "crossq")
+    over = OmegaConf.to_container(compose_config([f"experiment={base}", "algo=crossq"]))
+    named = OmegaConf.to_container(compose_config([f"experiment={crossq}"]))
+    assert named.pop("experiment") == crossq and over.pop("experiment") == base
+    assert over == named
+    algo = named["algo"]
+    assert (algo["variant"], algo["critic_type"], algo["adam_beta1"], algo["policy_delay"]) == (
+        "crossq",
+        "batchrenorm",
+        0.5,
+        3,
+    )
+    sac = compose_config([f"experiment={base}"]).algo
+    assert (sac.variant, sac.critic_type) == ("sac", "layernorm")
+
+
 def test_env_side_dataclass_defaults_equal_the_group_files():
     """FootstepEnv(EnvConfig()) without Hydra is the env `python -m footsteps.train` builds."""
     from footsteps.envs.config import EnvConfig, RewardConfig, TaskConfig
@@ -489,11 +509,14 @@ def test_env_side_dataclass_defaults_equal_the_group_files():
 @pytest.mark.parametrize("group", ["algo", "arch", "collector", "logger"])
 def test_group_values_have_no_second_copy_in_the_schema(group):
     """What a group file sets is MISSING in the schema: the yaml is its only copy. Each algo
-    option is typed by its own schema (ALGO_SCHEMAS: conf/algo/<name>.yaml lists <name>_schema)."""
+    learner is typed by its own schema (ALGO_SCHEMAS: conf/algo/<name>.yaml lists <name>_schema;
+    conf/algo/crossq.yaml builds on sac.yaml)."""
     from footsteps.config import structured_config
 
     for option in options(group):
-        schema = structured_config({"algo": {"name": option}} if group == "algo" else None)
+        # an algo option is typed by the schema of the learner it names (algo=crossq: sac's)
+        name = compose_config([f"algo={option}"]).algo.name if group == "algo" else None
+        schema = structured_config({"algo": {"name": name}} if group == "algo" else None)
         if group == "algo":
             schema.algo.name = "???"
         for path in _option_values(group, option):

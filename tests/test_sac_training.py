@@ -65,8 +65,8 @@ def test_every_arch_trains_with_sac_and_its_policy_evaluates(tmp_path, arch, var
     from footsteps.rollouts.env import make_env
     from footsteps.train import run_training
 
-    extra = ["algo.variant=crossq", "algo.critic_type=batchrenorm"] if variant == "crossq" else []
-    cfg = make_config([*SMALL, *arch_overrides(arch, tmp_path), "algo.total_frames=384", *extra])
+    cfg = make_config([*SMALL, f"algo={variant}", *arch_overrides(arch, tmp_path), "algo.total_frames=384"])
+    assert (cfg.algo.variant, cfg.algo.critic_type) == (variant, "batchrenorm" if variant == "crossq" else "layernorm")
     run_dir = tmp_path / "run"
     metrics = run_training(cfg, run_dir)
     for key in (

@@ -1,6 +1,7 @@
 # @package _global_
 # SAC on a CPU budget (footsteps/learners/sac/; docs/learning.md): arch=simple around the stand
-# pose as experiment=fast, a LayerNorm twin critic, 0.25 gradient steps per frame at batch 256
+# pose as experiment=fast, a LayerNorm twin critic (algo=sac's own; algo=crossq on top is
+# experiment=fast_crossq), 0.25 gradient steps per frame at batch 256
 # (about 21-24 ms each on one core: ~140 frames/s end to end on 2 cores), a small initial
 # temperature for rewards of ~0.7 per step, and the target entropy at half the action dims
 # (SimBa's settings), and gamma 0.95: at 0.99 the critics overestimated 3-3.6x and the policy
@@ -21,7 +22,6 @@ algo:
   gamma: 0.95             # MoCapAct's experts' horizon: Q(s0) 13.9 against a return of 13.1-14.5
   init_alpha: 0.01
   target_entropy: -28.0    # -action_dim / 2 for arch=simple's 56 joints
-  critic_type: layernorm
 torch_threads: 1           # measured: 2 threads were no faster quiet and 7-10x slower loaded
 checkpoint_every: 50       # 51K frames: each checkpoint rewrites the replay buffer's valid part
 env:
