@@ -1,8 +1,8 @@
-"""Train the high-level policy: `python -m footsteps.train arch=locomotion [algo=sac]`.
+"""Train the high-level policy: `python -m footsteps.train arch=locomotion [algo=sac|crossq]`.
 
 The entry point: Hydra composes the config, footsteps.training.jobs adds what sweeps need, and
 footsteps.training.loop.Trainer runs the learner of `algo=` (footsteps/learners/: PPO, the
-thesis's, or SAC) over the env and a Collector. Metrics go under train/, loss/ and time/ with
+thesis's, or SAC and its CrossQ variant) over the env and a Collector. Metrics go under train/, loss/ and time/ with
 step = collected frames. A checkpoint (weights, optimizer, normalization statistics,
 frames, RNG states, resolved config) is written atomically every `checkpoint_every` updates, at
 the end and on SIGTERM/SIGINT; running again in the same run folder continues from it.
@@ -29,10 +29,13 @@ register_resolver()
 def run_training(cfg: Config, run_dir: Path) -> dict:
     """Train per `cfg` in `run_dir`; returns the final metrics. Importable for tests/sweeps."""
     from footsteps.config_checks import check_config
+    from footsteps.config_notices import config_notices
     from footsteps.run_folder import claim_run_folder
     from footsteps.training.loop import Trainer
 
     check_config(cfg)  # before the folder is made
+    for notice in config_notices(cfg):
+        log.warning(notice)
     claim_run_folder(run_dir, cfg.resume)  # ours, or refused before anything is written there
     trainer = Trainer(cfg, run_dir)
     try:

@@ -208,3 +208,26 @@ def test_success_schedule_with_worker_collectors_is_a_clear_error():
 
     with pytest.raises(ConfigError, match="schedule=success needs collector=single"):
         check_config(_trainer_config("unused", ["collector=multiprocess"]))
+
+
+def test_a_fade_that_outlasts_the_run_is_a_notice_naming_the_fix():
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from footsteps.config import register_configs
+    from footsteps.config_notices import config_notices
+
+    register_configs()
+    conf = Path(__file__).resolve().parents[1] / "conf"
+
+    def notices(*overrides):
+        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+            return config_notices(OmegaConf.to_object(compose("config", overrides=list(overrides))))
+
+    (short,) = notices("experiment=fast_assist", "algo.total_frames=1000000")
+    assert "end_frames=2,200,000" in short and "algo.total_frames=1,000,000" in short
+    assert "at 0.60 of its strength" in short and "Raise algo.total_frames" in short
+    assert notices("experiment=fast_assist", "algo.total_frames=3000000") == []
+    assert notices("experiment=fast", "algo.total_frames=1000000") == []  # no assist
+    success = ("task.balance_assist.schedule=success", "task.balance_assist.end_frames=1e12")
+    assert notices("experiment=fast_assist", "algo.total_frames=1000000", *success) == []

@@ -36,7 +36,7 @@ def compose_config(overrides):
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
-def test_every_experiment_trains_for_two_updates(experiment, tmp_path):
+def test_every_experiment_trains_for_two_updates(experiment, tmp_path, caplog):
     from footsteps.train import run_training
 
     base = [
@@ -54,7 +54,10 @@ def test_every_experiment_trains_for_two_updates(experiment, tmp_path):
     learner = compose_config(base).algo.name
     cfg = OmegaConf.to_object(compose_config([*base, *TINY[learner]]))
     assert cfg.experiment == experiment
-    run_training(cfg, tmp_path / "run")
+    with caplog.at_level("WARNING", logger="footsteps.train"):
+        run_training(cfg, tmp_path / "run")
+    unfaded = [r.message for r in caplog.records if "task.balance_assist fades to zero" in r.message]
+    assert len(unfaded) == (experiment == "fast_assist")  # 128 frames end before its fade does
     with open(tmp_path / "run" / "metrics.csv", newline="") as f:
         steps = [int(row["step"]) for row in csv.DictReader(f) if row.get("step")]
     assert max(steps) == 2 * FRAMES_PER_BATCH
