@@ -4,10 +4,10 @@
 # that follow the data without moving the policy (as experiment=fast_finetune), and a pelvis
 # spring that holds the stand pose passively at full strength (1000 N/m, 200 N s/m), full to 200K
 # frames, linear to zero at 2.2M. Without the spring PPO stays at ~100 steps of standing; with the
-# spring and experiment=fast's settings the policy fell off a cliff as it faded (docs/learning.md,
-# third and fourth sessions). With both, the deterministic policy without the spring stood the
-# whole 800-step episode at 2.25M and 2.5M frames on seeds 1 and 0 (docs/learning.md, nineteenth
-# session). Run it to 3M frames: algo.total_frames=3000000.
+# spring and experiment=fast's settings the policy fell back to it as the spring faded
+# (docs/learning.md, third, fourth and nineteenth sessions). With both, the deterministic policy
+# without the spring stood the whole 800-step episode at 2.25M frames on seeds 1 and 2 and 2.5M
+# on seed 0 (nineteenth session). Run it to 3M frames: algo.total_frames=3000000.
 defaults:
   - fast
   - _self_
