@@ -17,9 +17,9 @@ def config_notices(cfg: Any) -> list[str]:
 
 def _assist_notices(cfg: Any) -> list[str]:
     assist, total = cfg.task.balance_assist, cfg.algo.total_frames
-    if not assist.enabled or assist.schedule != "frames" or not math.isfinite(assist.end_frames):
-        return []
-    if assist.end_frames <= total:
+    # frames schedule only: a success schedule's pace is the policy's, and end_frames=inf is "never"
+    fading = assist.enabled and assist.schedule == "frames" and math.isfinite(assist.end_frames)
+    if not fading or assist.end_frames <= total:
         return []
     scale = assist.scale(total)
     return [

@@ -2,8 +2,8 @@
 
 The entry point: Hydra composes the config, footsteps.training.jobs adds what sweeps need, and
 footsteps.training.loop.Trainer runs the learner of `algo=` (footsteps/learners/: PPO, the
-thesis's, or SAC and its CrossQ variant) over the env and a Collector. Metrics go under train/, loss/ and time/ with
-step = collected frames. A checkpoint (weights, optimizer, normalization statistics,
+thesis's, or SAC and its CrossQ variant) over the env and a Collector. Metrics go under train/,
+loss/ and time/ with step = collected frames. A checkpoint (weights, optimizer, normalization statistics,
 frames, RNG states, resolved config) is written atomically every `checkpoint_every` updates, at
 the end and on SIGTERM/SIGINT; running again in the same run folder continues from it.
 """

@@ -147,13 +147,19 @@ def test_success_schedule_lowers_the_scale_only_after_enough_long_episodes():
         BalanceAssist(schedule="adaptive")
 
 
-def _trainer_config(run_dir, extra=()):
+def _composed(overrides):
+    """The typed Config of conf/ with these overrides, as `python -m footsteps.train` builds it."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
     from footsteps.config import register_configs
 
     register_configs()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return OmegaConf.to_object(compose("config", overrides=list(overrides)))
+
+
+def _trainer_config(run_dir, extra=()):
     args = [
         "arch=simple",
         "experiment=smoke",
@@ -174,8 +180,7 @@ def _trainer_config(run_dir, extra=()):
         "task.balance_assist.step=0.25",
         *extra,
     ]
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return OmegaConf.to_object(compose("config", overrides=args))
+    return _composed(args)
 
 
 def test_the_trainer_lowers_the_level_and_a_resumed_run_keeps_it(tmp_path):
@@ -211,18 +216,10 @@ def test_success_schedule_with_worker_collectors_is_a_clear_error():
 
 
 def test_a_fade_that_outlasts_the_run_is_a_notice_naming_the_fix():
-    from hydra import compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
-    from footsteps.config import register_configs
     from footsteps.config_notices import config_notices
 
-    register_configs()
-    conf = Path(__file__).resolve().parents[1] / "conf"
-
     def notices(*overrides):
-        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-            return config_notices(OmegaConf.to_object(compose("config", overrides=list(overrides))))
+        return config_notices(_composed(overrides))
 
     (short,) = notices("experiment=fast_assist", "algo.total_frames=1000000")
     assert "end_frames=2,200,000" in short and "algo.total_frames=1,000,000" in short
